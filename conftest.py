@@ -1,0 +1,18 @@
+"""Project-wide pytest options: ``--run-slow`` enables the long variants (``make test-long``)."""
+
+from __future__ import annotations
+
+import pytest
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--run-slow", action="store_true", help="run tests marked slow")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if config.getoption("--run-slow"):
+        return
+    skip = pytest.mark.skip(reason="long variant: run with `make test-long`")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
