@@ -29,7 +29,8 @@ verilog: $(STAMP)
 	$(BIN)/python -m hdl.build --out build/motion_core.v
 
 synth: $(STAMP)
-	$(BIN)/python -m hdl.synth --out build/synth
+	$(BIN)/python -m hdl.build --out build/motion_core.v
+	$(BIN)/python -m sim.synth --verilog build/motion_core.v --top motion_core --out build/synth
 
 bench: $(STAMP)
 	$(BIN)/python -m bench

@@ -116,5 +116,7 @@ def run_cocotb(
     )
     n_tests, n_failed = get_results(results)
     assert n_tests > 0, f"{test_module}: cocotb ran no test (see {build_dir})"
-    assert n_failed == 0, f"{test_module}: {n_failed} of {n_tests} cocotb tests failed (see {build_dir})"
+    assert n_failed == 0, (
+        f"{test_module}: {n_failed} of {n_tests} cocotb tests failed (see {build_dir})"
+    )
     return build_dir

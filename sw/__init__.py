@@ -1,1 +1,4 @@
-"""packmotion ARM side: planning, formats, register map and host driver. Never imports amaranth or cocotb."""
+"""packmotion ARM side: planning, formats, register map, host driver.
+
+Never imports amaranth or cocotb.
+"""

@@ -24,7 +24,8 @@ class PiecewiseCubic:
     breaks : ndarray, shape (n_pieces + 1,)
         Strictly increasing piece boundaries [s], ``breaks[0] == 0``.
     coeffs : ndarray, shape (4, n_pieces, n_axes)
-        ``coeffs[k, i, a]`` multiplies ``(t - breaks[i]) ** (3 - k)`` for axis ``a`` [unit / s^(3-k)].
+        ``coeffs[k, i, a]`` multiplies ``(t - breaks[i]) ** (3 - k)`` for axis ``a``
+        [unit / s^(3-k)].
     knot_times : ndarray, shape (n_waypoints,)
         Times [s] at which the trajectory passes the taught waypoints (a subset of ``breaks``).
     """
@@ -78,7 +79,8 @@ class PiecewiseCubic:
         if not c > 0:
             raise ValueError(f"Time scale must be positive, not {c!r}")
         powers = c ** -np.arange(3, -1, -1, dtype=float)  # (t/c)^3 .. (t/c)^0
-        return PiecewiseCubic(self.breaks * c, self.coeffs * powers[:, None, None], self.knot_times * c)
+        coeffs = self.coeffs * powers[:, None, None]
+        return PiecewiseCubic(self.breaks * c, coeffs, self.knot_times * c)
 
     def piece_slice(self, start: int, stop: int) -> PiecewiseCubic:
         """Pieces ``start:stop`` as a trajectory of their own, time shifted to start at 0."""

@@ -1,0 +1,54 @@
+"""`RegisterBus` over the RTL: cocotbext-axi's ``AxiLiteMaster`` against the core's AXI4-Lite slave.
+
+Only imported inside a running cocotb simulation. The host code that drives it is the same code
+that drives the golden model (:mod:`sim.model`) or, on hardware, a memory-mapped window.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from cocotb.triggers import Timer
+from cocotbext.axi import AxiLiteBus, AxiLiteMaster
+from cocotbext.axi.constants import AxiResp
+
+from sw.bus import BusError
+
+__all__ = ["CocotbAxiLiteBus"]
+
+
+class CocotbAxiLiteBus:
+    """A :class:`sw.bus.RegisterBus` backed by an ``AxiLiteMaster``.
+
+    Parameters
+    ----------
+    dut : cocotb handle
+        The simulated top; its AXI4-Lite slave ports carry the prefix ``prefix``.
+    clock, reset :
+        The handles cocotbext-axi needs (reset active high, as Amaranth's ``rst``).
+    """
+
+    def __init__(self, dut: Any, clock: Any, reset: Any, prefix: str = "s_axil") -> None:
+        self.master = AxiLiteMaster(AxiLiteBus.from_prefix(dut, prefix), clock, reset)
+        self.reads = 0
+        self.writes = 0
+
+    async def read(self, addr: int) -> int:
+        resp = await self.master.read(addr, 4)
+        self.reads += 1
+        if resp.resp != AxiResp.OKAY:
+            raise BusError("read", addr, int(resp.resp))
+        return int.from_bytes(resp.data, "little")
+
+    async def write(self, addr: int, value: int) -> None:
+        if not 0 <= value < 1 << 32:
+            raise ValueError(f"Register value must be an unsigned 32-bit integer, not {value!r}")
+        resp = await self.master.write(addr, value.to_bytes(4, "little"))
+        self.writes += 1
+        if resp.resp != AxiResp.OKAY:
+            raise BusError("write", addr, int(resp.resp))
+
+    async def sleep(self, seconds: float) -> None:
+        # Simulated time: one trigger for the whole wait, never a callback per clock.
+        if seconds > 0:
+            await Timer(round(seconds * 1e9), unit="ns")
