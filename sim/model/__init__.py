@@ -1,0 +1,1 @@
+"""Bit-exact pure-Python model of the motion core."""
