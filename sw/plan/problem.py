@@ -18,7 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from sw.bounds import rest_to_rest_va
-from sw.check import limit_ratios, required_scale
+from sw.check import limit_ratios, piece_maxima, required_scale
 from sw.spline import DEFAULT_MODEL, MODELS, batch_coefficients, build_trajectory
 from sw.trajectory import PiecewiseCubic
 
@@ -160,9 +160,7 @@ class PlanProblem:
         BudgetExhausted
             Before evaluating anything, if the rows would exceed the budget.
         """
-        H = np.atleast_2d(np.asarray(H, dtype=float))
-        if H.ndim != 2 or H.shape[1] != self.n_segments:
-            raise ValueError(f"H must have shape (pop, {self.n_segments}), not {H.shape!r}")
+        H = self._rows(H)
         self._count(H.shape[0])
         out = np.full((H.shape[0], self.n_axes, 3), np.inf)
         ok = np.all(np.isfinite(H) & (H > 0), axis=1)
@@ -170,6 +168,32 @@ class PlanProblem:
             coeffs, widths = batch_coefficients(self.waypoints, H[ok], self.model)
             out[ok] = limit_ratios((coeffs, widths), self.vmax, self.amax, self.jmax)
         return out
+
+    def piece_ratios(self, H: np.ndarray) -> np.ndarray:
+        """Limit ratios on every cubic piece (for constrained optimisers); counted like ratios.
+
+        Returns
+        -------
+        ndarray, shape (pop, n_pieces, n_axes, 3)
+            Per piece and axis: max|v|/vmax, max|a|/amax, max|j|/jmax. Rows with a non-finite or
+            non-positive duration get inf.
+        """
+        H = self._rows(H)
+        self._count(H.shape[0])
+        lim = np.stack([self.vmax, self.amax, self.jmax], axis=-1)
+        ok = np.all(np.isfinite(H) & (H > 0), axis=1)
+        n_pieces = self.n_segments + (2 if self.model == "bspline" else 0)
+        out = np.full((H.shape[0], n_pieces, self.n_axes, 3), np.inf)
+        if np.any(ok):
+            coeffs, widths = batch_coefficients(self.waypoints, H[ok], self.model)
+            out[ok] = piece_maxima(coeffs, widths) / lim
+        return out
+
+    def _rows(self, H: np.ndarray) -> np.ndarray:
+        H = np.atleast_2d(np.asarray(H, dtype=float))
+        if H.ndim != 2 or H.shape[1] != self.n_segments:
+            raise ValueError(f"H must have shape (pop, {self.n_segments}), not {H.shape!r}")
+        return H
 
     def scale(self, H: np.ndarray) -> np.ndarray:
         """Minimal time scale c ≥ 0 per row making the shape exactly feasible, shape (pop,).
@@ -187,7 +211,7 @@ class PlanProblem:
         """A search box for each h_i [s]: (low, high), each shape (n_segments,).
 
         ``low`` is the per-segment velocity bound ``max_axes |Δq_i| / vmax`` (no feasible
-        duration is shorter); ``high`` is twice the slowest axis's v/a-limited rest-to-rest
+        duration is shorter); ``high`` is three times the slowest axis's v/a-limited rest-to-rest
         time for the segment, which is slower than any sensible optimum. Segments where no axis
         moves get a small positive box.
         """
@@ -204,7 +228,7 @@ class PlanProblem:
         )
         floor = 0.01 * max(float(r2r.max()), 1.0)
         low = np.maximum(low, floor * 0.1)
-        high = np.maximum(2.0 * r2r, np.maximum(low * 2.0, floor))
+        high = np.maximum(3.0 * r2r, np.maximum(low * 3.0, floor))
         return low, high
 
     # -- reference (scipy) path -----------------------------------------------------------------
