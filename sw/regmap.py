@@ -1,0 +1,524 @@
+"""The motion core's register map, as data: the single source of truth.
+
+The HDL register bank (``hdl.csr``), the golden model (``sim.model.regbank``), the host driver and
+the generated documentation (``docs/regmap.md``, ``docs/packmotion_regs.h``, ``docs/regmap.json``,
+written by ``python -m sim.gen_regmap``) are all built from :data:`REGMAP`.
+
+32-bit registers at byte offsets. Access kinds (:class:`Access`):
+
+``R``    read-only, driven by the fabric; writes answer an error and change nothing.
+``RW``   written by the host, read back; the fabric sees the stored value.
+``W1C``  sticky flags set by the fabric; writing 1 clears a bit, 0 leaves it. A set and a clear
+         in the same clock cycle: the set wins (a hardware event is never lost).
+``WS``   write strobe: a write gives a one-cycle pulse carrying the written value; reads 0.
+
+64-bit quantities are split into ``<NAME>_LO`` / ``<NAME>_HI`` at consecutive offsets
+(:class:`WideValue`). Reads are atomic: reading ``_LO`` latches the high half into a shadow that
+the next read of ``_HI`` returns, so read LO first, then HI. Writes of ``RW`` pairs are atomic
+too: a write of ``_LO`` is held back and takes effect together with the next write of ``_HI``, so
+write LO first, then HI (``_LO`` reads back the value in effect, not the held one).
+
+Partial writes (AXI WSTRB): only the enabled bytes change (read-modify-write inside the bank);
+a strobe register fires on any enabled byte and carries 0 in the disabled ones.
+"""
+
+from __future__ import annotations
+
+import enum
+import re
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+
+__all__ = [
+    "AXIS_BASE",
+    "AXIS_STRIDE",
+    "MAX_AXES",
+    "REGMAP",
+    "Access",
+    "Field",
+    "RegMapError",
+    "Register",
+    "RegisterMap",
+    "WideValue",
+    "build_regmap",
+]
+
+AXIS_BASE = 0x100
+"""Byte offset of axis 0's register block."""
+AXIS_STRIDE = 0x80
+"""Bytes between consecutive axis blocks (32 words: room for more per-axis registers)."""
+MAX_AXES = 8
+"""The INPUTS / ENABLE layouts give each per-axis field 8 bits, so at most 8 axes."""
+
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+
+class RegMapError(ValueError):
+    """The map itself is inconsistent, or a value does not fit a field."""
+
+
+class Access(enum.Enum):
+    R = "R"
+    RW = "RW"
+    W1C = "W1C"
+    WS = "WS"
+
+    @property
+    def readable_storage(self) -> bool:
+        """Whether a read returns something other than 0 (every kind except ``WS``)."""
+        return self is not Access.WS
+
+    @property
+    def writable(self) -> bool:
+        return self is not Access.R
+
+
+@dataclass(frozen=True)
+class Field:
+    """A bit field of a register.
+
+    Parameters
+    ----------
+    name : str
+        Identifier, unique within its register (lower case by convention).
+    offset : int
+        Lowest bit, 0..31.
+    width : int
+        Bits, 1..32; ``offset + width <= 32``.
+    access : Access or None
+        Overrides the register's access kind; ``None`` inherits it.
+    reset : int
+        Value after reset (for ``R`` fields: the value read while the fabric does not drive it).
+        Signed fields take a signed reset value.
+    doc : str
+        One line for the generated documentation; include the unit.
+    signed : bool
+        Two's complement; ``pack`` accepts negative values and ``unpack`` returns them.
+    enum : mapping of str to int
+        Named values of the field, for the documentation and the C header.
+    """
+
+    name: str
+    offset: int
+    width: int
+    access: Access | None = None
+    reset: int = 0
+    doc: str = ""
+    signed: bool = False
+    enum: Mapping[str, int] = field(default_factory=dict)
+
+    @property
+    def mask(self) -> int:
+        """Mask of the field in the register word (already shifted)."""
+        return ((1 << self.width) - 1) << self.offset
+
+    @property
+    def limits(self) -> tuple[int, int]:
+        """Smallest and largest value the field holds."""
+        if self.signed:
+            return -(1 << (self.width - 1)), (1 << (self.width - 1)) - 1
+        return 0, (1 << self.width) - 1
+
+    def encode(self, value: int, register: str = "?") -> int:
+        """The field's bits for ``value``, shifted into place; range-checked."""
+        lo, hi = self.limits
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise RegMapError(
+                f"{register}.{self.name} must be an integer in {lo}..{hi}, not {value!r}"
+            )
+        return (value & ((1 << self.width) - 1)) << self.offset
+
+    def decode(self, word: int) -> int:
+        """The field's value in a register word (sign-extended for signed fields)."""
+        raw = (word >> self.offset) & ((1 << self.width) - 1)
+        if self.signed and raw >> (self.width - 1):
+            raw -= 1 << self.width
+        return raw
+
+
+@dataclass(frozen=True)
+class WideValue:
+    """A 64-bit quantity split over a ``_LO`` / ``_HI`` register pair (see module docstring)."""
+
+    name: str
+    lo: Register
+    hi: Register
+    signed: bool
+
+    @property
+    def access(self) -> Access:
+        return self.lo.access
+
+    @property
+    def reset(self) -> int:
+        return self.join(self.lo.reset, self.hi.reset)
+
+    @property
+    def limits(self) -> tuple[int, int]:
+        return (-(1 << 63), (1 << 63) - 1) if self.signed else (0, (1 << 64) - 1)
+
+    def split(self, value: int) -> tuple[int, int]:
+        """``(lo_word, hi_word)`` for ``value``; range-checked."""
+        lo, hi = self.limits
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise RegMapError(f"{self.name} must be an integer in {lo}..{hi}, not {value!r}")
+        value &= (1 << 64) - 1
+        return value & 0xFFFF_FFFF, value >> 32
+
+    def join(self, lo_word: int, hi_word: int) -> int:
+        """The value of a pair of register words (signed if the quantity is)."""
+        value = (lo_word & 0xFFFF_FFFF) | (hi_word & 0xFFFF_FFFF) << 32
+        if self.signed and value >> 63:
+            value -= 1 << 64
+        return value
+
+
+@dataclass(frozen=True)
+class Register:
+    """One 32-bit register.
+
+    Parameters
+    ----------
+    name : str
+        Unique name (upper case), e.g. ``"CTRL"`` or ``"AXIS2_POS"``.
+    offset : int
+        Byte offset, a multiple of 4.
+    access : Access
+        Default access kind of the fields.
+    fields : tuple of Field
+    reset : int or None
+        Reset word; ``None`` computes it from the fields' resets (a given one is checked).
+    doc : str
+    axis : int or None
+        Axis index for registers of a per-axis block.
+    wide : str or None
+        Name of the 64-bit quantity this register is a half of; ``half`` is 0 (LO) or 1 (HI).
+    """
+
+    name: str
+    offset: int
+    access: Access
+    fields: tuple[Field, ...]
+    reset: int | None = None
+    doc: str = ""
+    axis: int | None = None
+    wide: str | None = None
+    half: int = 0
+
+    def __post_init__(self) -> None:
+        computed = 0
+        for f in self.fields:
+            computed |= f.encode(f.reset, self.name)
+        if self.reset is None:
+            object.__setattr__(self, "reset", computed)
+        elif self.reset != computed:
+            raise RegMapError(
+                f"{self.name}: reset 0x{self.reset:08x} disagrees with its fields' resets "
+                f"0x{computed:08x}"
+            )
+
+    def field_access(self, f: Field) -> Access:
+        return f.access or self.access
+
+    @property
+    def writable(self) -> bool:
+        """A write changes something (or fires a strobe); otherwise it answers an error."""
+        return any(self.field_access(f).writable for f in self.fields)
+
+    def field(self, name: str) -> Field:
+        for f in self.fields:
+            if f.name == name:
+                return f
+        raise KeyError(
+            f"{self.name} has no field {name!r}; fields: {', '.join(f.name for f in self.fields)}"
+        )
+
+    def pack(self, **values: int) -> int:
+        """The register word with the given field values; omitted fields are 0."""
+        word = 0
+        for name, value in values.items():
+            word |= self.field(name).encode(value, self.name)
+        return word
+
+    def unpack(self, word: int) -> dict[str, int]:
+        """Field values of a register word."""
+        if isinstance(word, bool) or not isinstance(word, int) or not 0 <= word <= 0xFFFF_FFFF:
+            raise RegMapError(
+                f"{self.name} word must be an integer in 0..{0xFFFF_FFFF}, not {word!r}"
+            )
+        return {f.name: f.decode(word) for f in self.fields}
+
+
+class RegisterMap:
+    """All registers of the core, validated on construction.
+
+    Checks: unique names and offsets, word alignment, fields inside 32 bits without overlap,
+    resets that fit, ``WS`` fields resetting to 0, wide pairs at consecutive offsets with equal
+    access.
+    """
+
+    def __init__(self, registers: list[Register], axes: int) -> None:
+        self.axes = axes
+        self.registers: tuple[Register, ...] = tuple(sorted(registers, key=lambda r: r.offset))
+        self._by_name: dict[str, Register] = {}
+        self._by_offset: dict[int, Register] = {}
+        for r in self.registers:
+            self._check(r)
+            self._by_name[r.name] = r
+            self._by_offset[r.offset] = r
+        self.wide: dict[str, WideValue] = {}
+        for r in self.registers:
+            if r.wide is not None and r.half == 0:
+                hi = self._by_offset.get(r.offset + 4)
+                if hi is None or hi.wide != r.wide or hi.half != 1 or hi.access != r.access:
+                    raise RegMapError(f"{r.name}: its _HI half must follow at 0x{r.offset + 4:03x}")
+                self.wide[r.wide] = WideValue(r.wide, r, hi, hi.fields[0].signed)
+        for r in self.registers:
+            if r.wide is not None and r.wide not in self.wide:
+                raise RegMapError(f"{r.name}: half of {r.wide} without its _LO register")
+
+    def _check(self, r: Register) -> None:
+        if not _NAME.match(r.name):
+            raise RegMapError(f"Register name must be an identifier, not {r.name!r}")
+        if r.name in self._by_name:
+            raise RegMapError(f"Register name {r.name} is used twice")
+        if not isinstance(r.offset, int) or r.offset < 0 or r.offset % 4:
+            raise RegMapError(f"{r.name}: offset must be a multiple of 4, not {r.offset!r}")
+        if r.offset in self._by_offset:
+            other = self._by_offset[r.offset].name
+            raise RegMapError(f"{r.name}: offset 0x{r.offset:03x} already used by {other}")
+        if not r.fields:
+            raise RegMapError(f"{r.name}: a register needs at least one field")
+        used = 0
+        names: set[str] = set()
+        for f in r.fields:
+            if not _NAME.match(f.name) or f.name in names:
+                raise RegMapError(f"{r.name}: field name {f.name!r} invalid or used twice")
+            names.add(f.name)
+            if not 1 <= f.width <= 32 or not 0 <= f.offset or f.offset + f.width > 32:
+                raise RegMapError(
+                    f"{r.name}.{f.name}: bits {f.offset}+{f.width} must lie inside 0..31"
+                )
+            if used & f.mask:
+                raise RegMapError(f"{r.name}.{f.name}: overlaps another field")
+            used |= f.mask
+            if r.field_access(f) is Access.WS and f.reset != 0:
+                raise RegMapError(f"{r.name}.{f.name}: a strobe field must reset to 0")
+            for label, value in f.enum.items():
+                f.encode(value, f"{r.name}.{f.name}.{label}")
+
+    def __iter__(self) -> Iterator[Register]:
+        return iter(self.registers)
+
+    def __len__(self) -> int:
+        return len(self.registers)
+
+    def by_name(self, name: str) -> Register:
+        try:
+            return self._by_name[name]
+        except KeyError:
+            raise KeyError(f"No register named {name!r}") from None
+
+    def at(self, offset: int) -> Register | None:
+        """The register at byte ``offset`` (word aligned), or ``None`` if unmapped."""
+        return self._by_offset.get(offset)
+
+    def axis(self, axis: int, name: str) -> Register:
+        """Register ``name`` (without the ``AXISn_`` prefix) of axis ``axis``."""
+        if not isinstance(axis, int) or not 0 <= axis < self.axes:
+            raise RegMapError(f"Axis must be an integer in 0..{self.axes - 1}, not {axis!r}")
+        return self.by_name(f"AXIS{axis}_{name}")
+
+    @property
+    def size(self) -> int:
+        """Bytes spanned from offset 0 to the end of the last register."""
+        return self.registers[-1].offset + 4
+
+
+# --- the map ---------------------------------------------------------------------------------
+
+_FAULTS = (
+    ("estop", "E-stop input active (latched until released and cleared)"),
+    ("limit", "a limit switch tripped (axis and side in FAULT_CAUSE)"),
+    ("alarm", "a servo alarm input active (axis in FAULT_CAUSE)"),
+    ("watchdog", "no WDT_KICK write within WDT_PERIOD"),
+    ("wiring", "both limit switches of one axis active at once"),
+    ("underrun", "segment FIFO ran dry while moving (controlled stop performed)"),
+    ("overflow", "SEG_DATA write refused: FIFO full"),
+    ("bad_value", "a record or jog velocity beyond VMAX was refused"),
+    ("timing_wait", "a step was delayed to honour step/dir timing"),
+)
+
+
+def _flags(names: tuple[tuple[str, str], ...], prefix: str = "", reset: int = 0) -> list[Field]:
+    return [
+        Field(n, i, 1, reset=(reset >> i) & 1, doc=prefix + d) for i, (n, d) in enumerate(names)
+    ]
+
+
+def _per_axis_fields(axes: int, resets: Mapping[str, int], docs: Mapping[str, str]) -> list[Field]:
+    """The INPUTS layout: estop bit 0, material bit 1, per-axis bytes at 8 / 16 / 24."""
+    return [
+        Field("estop", 0, 1, reset=resets["estop"], doc=docs["estop"]),
+        Field("material", 1, 1, reset=resets["material"], doc=docs["material"]),
+        Field("limit_min", 8, axes, reset=resets["limit"], doc=docs["limit_min"]),
+        Field("limit_max", 16, axes, reset=resets["limit"], doc=docs["limit_max"]),
+        Field("alarm", 24, axes, reset=resets["limit"], doc=docs["alarm"]),
+    ]
+
+
+def _reg(name: str, offset: int, access: Access, fields: list[Field], doc: str, **kw) -> Register:
+    return Register(name, offset, access, tuple(fields), None, doc, **kw)
+
+
+def _wide(
+    name: str, offset: int, access: Access, doc: str, *, signed: bool = False, reset: int = 0,
+    axis: int | None = None,
+) -> list[Register]:
+    lo_reset = reset & 0xFFFF_FFFF
+    hi_reset = (reset >> 32) & 0xFFFF_FFFF
+    if signed:
+        hi_reset = hi_reset - (1 << 32) if hi_reset >> 31 else hi_reset
+    return [
+        _reg(f"{name}_LO", offset, access, [Field("value", 0, 32, reset=lo_reset,
+             doc="bits 31..0")], f"{doc} (low word; read LO first)", axis=axis, wide=name, half=0),
+        _reg(f"{name}_HI", offset + 4, access, [Field("value", 0, 32, reset=hi_reset,
+             doc="bits 63..32", signed=signed)], f"{doc} (high word)", axis=axis, wide=name,
+             half=1),
+    ]
+
+
+def _global_block(axes: int) -> list[Register]:
+    R, RW, W1C, WS = Access.R, Access.RW, Access.W1C, Access.WS
+    all_axes = (1 << axes) - 1
+    input_docs = {
+        "estop": "E-stop", "material": "material sensor",
+        "limit_min": "per axis: min limit switch (bit n = axis n)",
+        "limit_max": "per axis: max limit switch", "alarm": "per axis: servo alarm",
+    }
+    irq = [*_FAULTS, ("material", "material sensor event"), ("fifo_low", "FIFO below low water")]
+    return [
+        _reg("ID", 0x000, R, [Field("id", 0, 32, reset=0x504B4D43, doc='"PKMC"')],
+             "Identifies the core; constant"),
+        _reg("VERSION", 0x004, R, [Field("minor", 0, 16, reset=1, doc="minor version"),
+             Field("major", 16, 16, reset=0, doc="major version")], "Register map version"),
+        _reg("CONFIG", 0x008, R, [
+            Field("axes", 0, 8, reset=axes, doc="number of axes"),
+            Field("fifo_depth_log2", 8, 8, reset=8, doc="segment FIFO depth = 2**n words"),
+            Field("tick_log2", 16, 8, reset=0, doc="interpolator tick = every 2**n clocks"),
+            Field("frac_bits", 24, 8, reset=0, doc="fraction bits of positions [steps]"),
+        ], "Hardware parameters the host reads to adapt"),
+        _reg("CLK_HZ", 0x00C, R, [Field("hz", 0, 32, reset=50_000_000, doc="[Hz]")],
+             "Core clock frequency [Hz]"),
+        _reg("CTRL", 0x010, WS, [
+            Field("start", 0, 1, doc="begin executing queued records"),
+            Field("stop", 1, 1, doc="controlled stop at STOP_DECEL"),
+            Field("abort", 2, 1, doc="immediate stop and FIFO flush"),
+            Field("fifo_flush", 3, 1, doc="discard queued records"),
+        ], "Motion commands (strobes)"),
+        _reg("STATUS", 0x014, R, [
+            Field("state", 0, 2, doc="motion state",
+                  enum={"idle": 0, "running": 1, "ramping": 2, "stopping": 3}),
+            Field("fifo_empty", 2, 1, reset=1, doc="segment FIFO empty"),
+            Field("fifo_full", 3, 1, doc="segment FIFO full"),
+            Field("fault", 4, 1, doc="any FAULT bit set"),
+            Field("estop_in", 5, 1, doc="conditioned E-stop input active"),
+            Field("enabled", 6, 1, doc="any axis enable output high"),
+            Field("jogging", 7, 1, doc="any axis jogging"),
+        ], "Core status"),
+        _reg("FAULT", 0x018, W1C, _flags(_FAULTS), "Sticky faults; write 1 to clear"),
+        _reg("FAULT_CAUSE", 0x01C, R, [
+            Field("source", 0, 5, doc="0 = none, else FAULT bit index + 1"),
+            Field("axis", 8, 4, doc="axis of a limit / alarm fault"),
+            Field("side", 12, 1, doc="limit side: 0 = min, 1 = max"),
+        ], "First fault since the last clear"),
+        _reg("FAULT_REACTION", 0x020, RW, _flags(_FAULTS, "reaction to: "),
+             "Per fault source: 0 = immediate stop, 1 = controlled stop"),
+        _reg("IRQ_ENABLE", 0x024, RW, _flags(tuple(irq)), "Interrupt enable, one bit per source"),
+        _reg("IRQ_STATUS", 0x028, R, _flags(tuple(irq)), "Pending interrupt sources"),
+        _reg("FIFO_LEVEL", 0x02C, R, [Field("words", 0, 16, doc="queued [words]")],
+             "Segment FIFO fill level"),
+        _reg("FIFO_LOW_WATER", 0x030, RW, [Field("words", 0, 16, reset=64,
+             doc="fifo_low when the level falls below [words]")], "FIFO low-water mark"),
+        _reg("SEG_DATA", 0x034, WS, [Field("word", 0, 32, doc="segment record word")],
+             "Push one word of a segment record into the FIFO"),
+        _reg("SEG_DONE", 0x038, R, [Field("records", 0, 32, doc="[records]")],
+             "Segment records completed since reset"),
+        *_wide("TICKS", 0x03C, R, "Interpolator tick counter [ticks]"),
+        _reg("WDT_PERIOD", 0x044, RW, [Field("cycles", 0, 32, doc="[clock cycles], 0 = off")],
+             "Watchdog period"),
+        _reg("WDT_KICK", 0x048, WS, [Field("kick", 0, 32, doc="any value")],
+             "Watchdog heartbeat: the ONLY register that pets the watchdog"),
+        _reg("INPUTS", 0x04C, R, _per_axis_fields(
+            axes, {"estop": 0, "material": 0, "limit": 0}, input_docs),
+             "Conditioned input levels (1 = active)"),
+        _reg("INPUT_POLARITY", 0x050, RW, _per_axis_fields(
+            axes, {"estop": 1, "material": 0, "limit": all_axes},
+            {k: v + ": 1 = active-low" for k, v in input_docs.items()}),
+             "Input polarity; active-low by default where a broken wire must read as a fault"),
+        _reg("DEBOUNCE", 0x054, RW, [Field("cycles", 0, 24, reset=100,
+             doc="[clock cycles] a level must be stable before it is accepted")],
+             "Input debounce time"),
+        _reg("MATERIAL_EVENT", 0x058, W1C, [Field("event", 0, 1, doc="material sensor rose")],
+             "Sticky material-sensor event; write 1 to clear"),
+        _reg("OUTPUTS", 0x05C, RW, [Field("gripper", 0, 1, doc="gripper output")],
+             "General outputs"),
+        _reg("ENABLE", 0x060, RW, [Field("axes", 0, axes, doc="bit n: enable request axis n")],
+             "Per-axis drive enable request (gated by the interlocks)"),
+    ]
+
+
+def _axis_block(axis: int) -> list[Register]:
+    R, RW, WS = Access.R, Access.RW, Access.WS
+    base = AXIS_BASE + AXIS_STRIDE * axis
+    p = f"AXIS{axis}_"
+
+    def timing(name: str, off: int, reset: int, doc: str) -> Register:
+        return _reg(p + name, base + off, RW, [Field("cycles", 0, 16, reset=reset,
+                    doc="[clock cycles]")], doc, axis=axis)
+
+    return [
+        _reg(p + "POS", base + 0x00, R, [Field("steps", 0, 32, signed=True, doc="[steps]")],
+             "Emitted step position", axis=axis),
+        *_wide(p + "VEL", base + 0x04, R, "Current velocity, DDS increment per tick",
+               signed=True, axis=axis),
+        timing("STEP_LEN", 0x0C, 10, "Step pulse high time"),
+        timing("STEP_SPACE", 0x10, 10, "Minimum step low time"),
+        timing("DIR_SETUP", 0x14, 20, "Direction setup before a step edge"),
+        timing("DIR_HOLD", 0x18, 20, "Direction hold after a step edge"),
+        *_wide(p + "JOG_VEL", base + 0x1C, RW, "Jog target velocity", signed=True, axis=axis),
+        *_wide(p + "JOG_ACCEL", base + 0x24, RW, "Jog acceleration limit", axis=axis),
+        *_wide(p + "JOG_JERK", base + 0x2C, RW, "Jog jerk limit, 0 = trapezoid", axis=axis),
+        *_wide(p + "STOP_DECEL", base + 0x34, RW, "Controlled-stop deceleration", axis=axis),
+        *_wide(p + "VMAX", base + 0x3C, RW,
+               "Largest velocity magnitude accepted (beyond: bad_value)", axis=axis),
+        _reg(p + "AXIS_CTRL", base + 0x44, WS, [
+            Field("jog_start", 0, 1, doc="start jogging toward JOG_VEL"),
+            Field("jog_stop", 1, 1, doc="ramp down to zero at STOP_DECEL"),
+            Field("zero_pos", 2, 1, doc="set POS to 0 (only while idle)"),
+        ], "Axis commands (strobes)", axis=axis),
+        _reg(p + "AXIS_STATUS", base + 0x48, R, [
+            Field("moving", 0, 1, doc="velocity non-zero"),
+            Field("dir", 1, 1, doc="direction output"),
+            Field("limit_min", 2, 1, doc="min limit active"),
+            Field("limit_max", 3, 1, doc="max limit active"),
+            Field("alarm", 4, 1, doc="servo alarm active"),
+            Field("inhibit_pos", 5, 1, doc="motion toward + blocked"),
+            Field("inhibit_neg", 6, 1, doc="motion toward - blocked"),
+            Field("enabled", 7, 1, doc="enable output high"),
+        ], "Axis status", axis=axis),
+    ]
+
+
+def build_regmap(axes: int = 4) -> RegisterMap:
+    """The register map for ``axes`` axes (1..:data:`MAX_AXES`)."""
+    if isinstance(axes, bool) or not isinstance(axes, int) or not 1 <= axes <= MAX_AXES:
+        raise RegMapError(f"Axis count must be an integer in 1..{MAX_AXES}, not {axes!r}")
+    regs = _global_block(axes)
+    for axis in range(axes):
+        regs += _axis_block(axis)
+    return RegisterMap(regs, axes)
+
+
+REGMAP = build_regmap(4)
+"""The 4-axis map of the packaging robot's core."""
