@@ -1,0 +1,245 @@
+"""The CSR bank in Amaranth's simulator: reset values and access semantics, through the CSR bus."""
+
+from __future__ import annotations
+
+import random
+
+from amaranth.sim import Simulator
+
+from hdl.csr import CSRBank
+from sim.model.regbank import RegBankModel, byte_mask
+from sw.regmap import REGMAP, Access
+
+UNMAPPED = (0x064, 0x0FC, 0x14C, 0x17C, 0x2CC, 0x3FC)  # gaps and beyond the map
+
+
+class Bus:
+    """CSR bus driver: one transaction per call, timing as documented in ``CSRSignature``."""
+
+    def __init__(self, ctx, dut: CSRBank) -> None:
+        self.ctx, self.dut = ctx, dut
+
+    async def read(self, addr: int) -> tuple[int, bool]:
+        b = self.dut.bus
+        self.ctx.set(b.addr, addr >> 2)
+        self.ctx.set(b.r_stb, 1)
+        await self.ctx.tick()
+        self.ctx.set(b.r_stb, 0)
+        return self.ctx.get(b.r_data), not self.ctx.get(b.r_err)
+
+    async def write(self, addr: int, data: int, mask: int = 0xF) -> bool:
+        b = self.dut.bus
+        self.ctx.set(b.addr, addr >> 2)
+        self.ctx.set(b.w_data, data)
+        self.ctx.set(b.w_mask, mask)
+        self.ctx.set(b.w_stb, 1)
+        await self.ctx.tick()
+        self.ctx.set(b.w_stb, 0)
+        return not self.ctx.get(b.w_err)
+
+
+def run(testbench) -> None:
+    dut = CSRBank()
+    sim = Simulator(dut)
+    sim.add_clock(1e-8)
+
+    async def bench(ctx) -> None:
+        await testbench(ctx, dut, Bus(ctx, dut))
+
+    sim.add_testbench(bench)
+    sim.run()
+
+
+def readable_reset(name: str) -> int:
+    reg = REGMAP.by_name(name)
+    ws = sum(f.mask for f in reg.fields if reg.field_access(f) is Access.WS)
+    return reg.reset & ~ws
+
+
+def test_every_register_resets_to_the_map() -> None:
+    async def tb(ctx, dut, bus: Bus) -> None:
+        for reg in REGMAP:
+            data, ok = await bus.read(reg.offset)
+            assert ok, f"{reg.name} read answered an error"
+            want = readable_reset(reg.name)
+            assert data == want, f"{reg.name}: read 0x{data:08x}, reset is 0x{want:08x}"
+        data, _ = await bus.read(0x000)
+        assert data == 0x504B4D43, hex(data)
+        data, _ = await bus.read(REGMAP.by_name("AXIS3_DIR_HOLD").offset)
+        assert data == 20, data
+
+    run(tb)
+
+
+def test_unmapped_and_read_only_writes_change_nothing_and_answer_error() -> None:
+    async def tb(ctx, dut, bus: Bus) -> None:
+        before = {r.name: (await bus.read(r.offset))[0] for r in REGMAP}
+        for addr in UNMAPPED:
+            data, ok = await bus.read(addr)
+            assert not ok and data == 0, f"read 0x{addr:03x}: ok={ok} data=0x{data:x}"
+            assert not await bus.write(addr, 0xFFFF_FFFF), f"write 0x{addr:03x} answered OKAY"
+        for name in ("ID", "STATUS", "AXIS1_POS", "TICKS_LO", "AXIS2_VEL_HI"):
+            assert not await bus.write(REGMAP.by_name(name).offset, 0x5A5A_5A5A), name
+        after = {r.name: (await bus.read(r.offset))[0] for r in REGMAP}
+        changed = {n: (hex(before[n]), hex(after[n])) for n in before if before[n] != after[n]}
+        assert not changed, f"registers changed by refused writes: {changed}"
+        ok = await bus.write(REGMAP.by_name("OUTPUTS").offset, 1)
+        assert ok, "a good write after errors must answer OKAY"
+
+    run(tb)
+
+
+def test_rw_fields_store_read_back_and_drive_their_ports() -> None:
+    async def tb(ctx, dut, bus: Bus) -> None:
+        assert await bus.write(REGMAP.by_name("AXIS1_STEP_LEN").offset, 0xFFFF_1234)
+        data, _ = await bus.read(REGMAP.by_name("AXIS1_STEP_LEN").offset)
+        assert data == 0x1234, f"16-bit field kept 0x{data:x}, expected 0x1234"
+        assert ctx.get(dut.axis1_step_len.cycles) == 0x1234
+        assert ctx.get(dut.axis0_step_len.cycles) == 10, "another axis changed"
+        assert await bus.write(REGMAP.by_name("ENABLE").offset, 0xFF)
+        assert ctx.get(dut.enable.axes) == 0xF
+        assert await bus.write(REGMAP.by_name("WDT_PERIOD").offset, 50_000)
+        assert ctx.get(dut.wdt_period.cycles) == 50_000
+
+    run(tb)
+
+
+def test_partial_writes_change_only_enabled_bytes() -> None:
+    async def tb(ctx, dut, bus: Bus) -> None:
+        addr = REGMAP.by_name("WDT_PERIOD").offset
+        assert await bus.write(addr, 0x1122_3344)
+        assert await bus.write(addr, 0xAABB_CCDD, mask=0b0101)
+        data, _ = await bus.read(addr)
+        assert data == 0x11BB_33DD, f"0x{data:08x} after strobe 0101, expected 0x11bb33dd"
+        assert await bus.write(addr, 0xFFFF_FFFF, mask=0)
+        data, _ = await bus.read(addr)
+        assert data == 0x11BB_33DD, f"strobe 0 changed the register to 0x{data:08x}"
+
+    run(tb)
+
+
+def test_w1c_set_by_fabric_cleared_by_one_set_wins() -> None:
+    async def tb(ctx, dut, bus: Bus) -> None:
+        addr = REGMAP.by_name("FAULT").offset
+        ctx.set(dut.fault.estop_set, 1)
+        ctx.set(dut.fault.underrun_set, 1)
+        await ctx.tick()
+        ctx.set(dut.fault.estop_set, 0)
+        ctx.set(dut.fault.underrun_set, 0)
+        data, _ = await bus.read(addr)
+        assert data == 0b10_0001, f"FAULT 0x{data:x} after setting estop and underrun"
+        assert ctx.get(dut.fault.estop) == 1
+        assert await bus.write(addr, 0b00_0001)  # clear estop only; 0 bits leave flags
+        data, _ = await bus.read(addr)
+        assert data == 0b10_0000, f"FAULT 0x{data:x} after clearing estop"
+        ctx.set(dut.fault.underrun_set, 1)  # set and clear in the same cycle
+        assert await bus.write(addr, 0b10_0000)
+        ctx.set(dut.fault.underrun_set, 0)
+        data, _ = await bus.read(addr)
+        assert data == 0b10_0000, f"set lost against a clear in the same cycle: 0x{data:x}"
+        assert await bus.write(addr, 0xFFFF_FFFF)
+        data, _ = await bus.read(addr)
+        assert data == 0, f"FAULT 0x{data:x} after clearing all"
+
+    run(tb)
+
+
+def test_strobes_pulse_one_cycle_after_the_write_and_read_zero() -> None:
+    async def tb(ctx, dut, bus: Bus) -> None:
+        b = dut.bus
+        ctx.set(b.addr, REGMAP.by_name("CTRL").offset >> 2)
+        ctx.set(b.w_data, 0b0101)
+        ctx.set(b.w_mask, 0xF)
+        ctx.set(b.w_stb, 1)
+        assert ctx.get(dut.ctrl.stb) == 0 and ctx.get(dut.ctrl.start) == 0
+        await ctx.tick()
+        ctx.set(b.w_stb, 0)
+        seen = (ctx.get(dut.ctrl.stb), ctx.get(dut.ctrl.start), ctx.get(dut.ctrl.stop),
+                ctx.get(dut.ctrl.abort))
+        assert seen == (1, 1, 0, 1), f"(stb, start, stop, abort) = {seen} after writing 0b0101"
+        await ctx.tick()
+        seen = (ctx.get(dut.ctrl.stb), ctx.get(dut.ctrl.start), ctx.get(dut.ctrl.abort))
+        assert seen == (0, 0, 0), f"strobe longer than one cycle: {seen}"
+        data, ok = await bus.read(REGMAP.by_name("CTRL").offset)
+        assert ok and data == 0, f"CTRL reads 0x{data:x}"
+        # SEG_DATA carries its value; a write of 0 still strobes; byte strobes zero the rest.
+        assert await bus.write(REGMAP.by_name("SEG_DATA").offset, 0)
+        assert (ctx.get(dut.seg_data.stb), ctx.get(dut.seg_data.word)) == (1, 0)
+        assert await bus.write(REGMAP.by_name("SEG_DATA").offset, 0xDEAD_BEEF, mask=0b0010)
+        got = (ctx.get(dut.seg_data.stb), ctx.get(dut.seg_data.word))
+        assert got == (1, 0xBE00), f"(stb, word) = ({got[0]}, 0x{got[1]:x}), expected 0xbe00"
+        assert await bus.write(REGMAP.by_name("SEG_DATA").offset, 0xDEAD_BEEF, mask=0)
+        assert ctx.get(dut.seg_data.stb) == 0, "strobe fired with no byte enabled"
+        assert await bus.write(REGMAP.by_name("AXIS2_AXIS_CTRL").offset, 0b001)
+        assert ctx.get(dut.axis2_axis_ctrl.jog_start) == 1
+        assert ctx.get(dut.axis1_axis_ctrl.jog_start) == 0
+
+    run(tb)
+
+
+def test_64_bit_reads_are_atomic() -> None:
+    async def tb(ctx, dut, bus: Bus) -> None:
+        lo, hi = REGMAP.by_name("TICKS_LO").offset, REGMAP.by_name("TICKS_HI").offset
+        ctx.set(dut.ticks.value, 0x0000_0001_FFFF_FFFF)
+        data_lo, _ = await bus.read(lo)
+        ctx.set(dut.ticks.value, 0x0000_0002_0000_0000)  # carry into HI between the reads
+        data_hi, _ = await bus.read(hi)
+        assert (data_hi, data_lo) == (1, 0xFFFF_FFFF), f"torn read: 0x{data_hi:x}_{data_lo:08x}"
+        data_lo, _ = await bus.read(lo)
+        data_hi, _ = await bus.read(hi)
+        assert (data_hi, data_lo) == (2, 0), f"0x{data_hi:x}_{data_lo:08x}"
+        ctx.set(dut.axis3_vel.value, -5)
+        vlo, _ = await bus.read(REGMAP.by_name("AXIS3_VEL_LO").offset)
+        vhi, _ = await bus.read(REGMAP.by_name("AXIS3_VEL_HI").offset)
+        assert REGMAP.wide["AXIS3_VEL"].join(vlo, vhi) == -5, (hex(vhi), hex(vlo))
+
+    run(tb)
+
+
+def test_64_bit_rw_writes_commit_on_hi() -> None:
+    async def tb(ctx, dut, bus: Bus) -> None:
+        lo = REGMAP.by_name("AXIS0_JOG_VEL_LO").offset
+        assert await bus.write(lo, 0x1234_5678)
+        assert ctx.get(dut.axis0_jog_vel.value) == 0, "LO took effect before HI was written"
+        assert await bus.write(lo + 4, 0xFFFF_FFFF)
+        value = ctx.get(dut.axis0_jog_vel.value)
+        want = REGMAP.wide["AXIS0_JOG_VEL"].join(0x1234_5678, 0xFFFF_FFFF)
+        assert value == want, f"JOG_VEL {value}, expected {want}"
+        data, _ = await bus.read(lo)
+        assert data == 0x1234_5678, hex(data)
+
+    run(tb)
+
+
+def test_random_transactions_match_the_model() -> None:
+    rng = random.Random(7)
+    offsets = [r.offset for r in REGMAP] + list(UNMAPPED)
+    w1c = [(r.name, f.name, f.width) for r in REGMAP for f in r.fields if r.access is Access.W1C]
+
+    async def tb(ctx, dut, bus: Bus) -> None:
+        model = RegBankModel()
+        mismatches = []
+        for i in range(600):
+            addr = rng.choice(offsets)
+            op = rng.random()
+            if op < 0.45:
+                data, ok = await bus.read(addr)
+                want = model.read_word(addr)
+                if (data, ok) != want:
+                    mismatches.append((i, hex(addr), hex(data), ok, hex(want[0]), want[1]))
+            elif op < 0.9:
+                value, mask = rng.getrandbits(32), rng.randrange(16)
+                ok = await bus.write(addr, value, mask)
+                if ok != model.write_word(addr, value, mask):
+                    mismatches.append((i, hex(addr), "write", ok))
+            else:
+                name, field, width = rng.choice(w1c)
+                bits = rng.getrandbits(width)
+                ctx.set(getattr(dut.port(name), field + "_set"), bits)
+                await ctx.tick()
+                ctx.set(getattr(dut.port(name), field + "_set"), 0)
+                model.raise_flags(name, bits << REGMAP.by_name(name).field(field).offset)
+        assert not mismatches, f"{len(mismatches)} mismatches, first: {mismatches[:5]}"
+        assert byte_mask(0b1001) == 0xFF00_00FF
+
+    run(tb)
