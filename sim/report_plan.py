@@ -1,0 +1,138 @@
+"""PNG plots of planning results: kinematics per axis with limits, and convergence curves.
+
+matplotlib runs on the non-interactive Agg backend, so plots work without a display.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from sw.plan.result import PlanResult
+
+__all__ = ["plot_convergence", "plot_kinematics", "write_plan_report"]
+
+_QUANTITIES = (("position", ""), ("velocity", "/s"), ("acceleration", "/s²"), ("jerk", "/s³"))
+
+
+def plot_kinematics(
+    result: PlanResult,
+    waypoints: np.ndarray,
+    limits: np.ndarray,
+    units: Sequence[str],
+    path: Path,
+    title: str = "",
+    samples: int = 2000,
+) -> Path:
+    """Position, velocity, acceleration and jerk of every axis of ``result``, one column per axis.
+
+    Parameters
+    ----------
+    result : PlanResult
+    waypoints : ndarray, shape (n_points, n_axes)
+        The waypoints of the axes in ``result`` [unit], drawn as markers at the knot times.
+    limits : ndarray, shape (n_axes, 3)
+        vmax, amax, jmax per axis, drawn as ± dashed lines.
+    units : sequence of str
+        Axis units, for the labels.
+    path : Path
+        Output PNG.
+    samples : int
+        Plot resolution (the checker never samples; the plot does).
+    """
+    traj = result.trajectory
+    t = np.linspace(0.0, traj.duration, samples)
+    t[-1] = np.nextafter(traj.duration, 0.0)  # PPoly without extrapolation is NaN at the end
+    n_ax = traj.n_axes
+    fig, axs = plt.subplots(4, n_ax, figsize=(3.2 * n_ax + 1, 9), sharex=True, squeeze=False)
+    for d, (qty, suffix) in enumerate(_QUANTITIES):
+        values = traj.evaluate(t, d)
+        for a in range(n_ax):
+            ax = axs[d, a]
+            ax.plot(t, values[:, a], lw=1.2)
+            if d == 0:
+                ax.plot(traj.knot_times, waypoints[:, a], "o", ms=4, color="C3", label="waypoint")
+                ax.set_title(f"{result.axes[a]} [{units[a]}]")
+            else:
+                lim = limits[a, d - 1]
+                ax.axhline(lim, ls="--", color="C3", lw=0.8)
+                ax.axhline(-lim, ls="--", color="C3", lw=0.8)
+            for kt in traj.knot_times:
+                ax.axvline(kt, color="0.85", lw=0.6, zorder=0)
+            if a == 0:
+                ax.set_ylabel(f"{qty} [{units[a]}{suffix}]")
+            if d == 3:
+                ax.set_xlabel("t [s]")
+    fig.suptitle(title or f"{result.method} ({result.mode}, {result.model}): "
+                 f"T = {result.total_s:.4f} s")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def plot_convergence(
+    histories: Mapping[str, Sequence[tuple[float, float]]],
+    path: Path,
+    reference_s: float | None = None,
+    title: str = "convergence",
+) -> Path:
+    """Best and mean total per generation, one colour per method (``histories``: name → history).
+
+    ``reference_s`` (e.g. the optimum T*) is drawn as a dashed line.
+    """
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for k, (name, hist) in enumerate(histories.items()):
+        if not hist:
+            continue
+        h = np.asarray(hist, dtype=float)
+        gen = np.arange(h.shape[0])
+        ax.plot(gen, h[:, 0], color=f"C{k}", lw=1.5, label=f"{name} best")
+        mean = np.where(np.isfinite(h[:, 1]), h[:, 1], np.nan)
+        ax.plot(gen, mean, color=f"C{k}", lw=0.8, ls=":", label=f"{name} mean")
+    if reference_s is not None:
+        ax.axhline(reference_s, color="k", ls="--", lw=0.8, label=f"T* = {reference_s:.4f} s")
+    ax.set_xlabel("generation / iteration")
+    ax.set_ylabel("total T [s]")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def write_plan_report(
+    results: Sequence[PlanResult],
+    waypoints: np.ndarray,
+    limits: np.ndarray,
+    axis_names: Sequence[str],
+    units: Sequence[str],
+    out: Path,
+) -> list[Path]:
+    """Kinematics PNG per result and one convergence PNG per method/mode; returns the paths.
+
+    ``waypoints`` (n_points, n_axes) and ``limits`` (n_axes, 3) cover every axis of the job;
+    each result picks its own axes by name.
+    """
+    paths = []
+    index = {name: i for i, name in enumerate(axis_names)}
+    for r in results:
+        cols = [index[a] for a in r.axes]
+        stem = f"{r.method}_{r.mode}" + ("" if r.mode == "sync" else f"_{r.axes[0]}")
+        paths.append(plot_kinematics(r, waypoints[:, cols], limits[cols],
+                                     [units[c] for c in cols], out / f"kinematics_{stem}.png"))
+    hist = {f"{r.method} {','.join(r.axes)}": r.history for r in results if len(r.history) > 1}
+    if hist:
+        r0 = results[0]
+        paths.append(plot_convergence(hist, out / f"convergence_{r0.method}_{r0.mode}.png",
+                                      title=f"{r0.method} ({r0.mode})"))
+    return paths
