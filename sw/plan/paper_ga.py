@@ -159,8 +159,8 @@ def plan_paper_ga(
 
     trace: dict[str, list[float]] = {
         k: [] for k in ("best_total_s", "mean_total_s", "feasible_fraction", "diversity",
-                        "unique", "pc_mean", "pm_mean", "crossovers_effective", "genes_mutated",
-                        "evaluated")
+                        "unique", "near_elite", "pc_mean", "pm_mean", "crossovers_effective",
+                        "genes_mutated", "mean_step", "evaluated")
     }
     history: list[tuple[float, float]] = []
     generation = 0
@@ -173,6 +173,9 @@ def plan_paper_ga(
             trace["feasible_fraction"].append(feas)
             trace["diversity"].append(diversity(H))
             trace["unique"].append(n_unique(H))
+            # Share of the population that is a copy of the best (within 0.1 % per gene).
+            h_best = H[int(np.argmax(f))]
+            trace["near_elite"].append(float(np.mean(np.all(np.abs(H / h_best - 1) < 1e-3, 1))))
             if ev.remaining <= 0 or generation >= p.max_generations or N < 2:
                 break
             generation += 1
@@ -221,6 +224,8 @@ def plan_paper_ga(
             trace["pm_mean"].append(float(Pm.mean()))
             trace["crossovers_effective"].append(int(np.sum(cross & distinct)))
             trace["genes_mutated"].append(int(hit.sum()))
+            # How far the operators moved the population (relative change per gene).
+            trace["mean_step"].append(float(np.mean(np.abs(Hc - Hp) / Hp)))
             trace["evaluated"].append(int(changed.size))
     except BudgetExhausted:
         pass  # the problem's own counter agrees with ours; the current population stands
@@ -246,8 +251,8 @@ def _stall_notes(trace: dict[str, list[float]], generations: int, feasible: bool
     if math.isfinite(final):
         within = np.flatnonzero(~(best <= final * 1.001))
         stall = int(within[-1] + 1) if within.size else 0
-    unique = np.array(trace["unique"])
-    collapsed = np.flatnonzero(unique <= max(2, unique[0] // 10)) if unique.size else []
+    # Collapse: at least half the population are (near) copies of the best individual.
+    collapsed = np.flatnonzero(np.array(trace["near_elite"]) >= 0.5)
     tail = slice(-max(1, len(trace["pc_mean"]) // 10), None)
     return {
         "feasible": bool(feasible),
@@ -260,5 +265,7 @@ def _stall_notes(trace: dict[str, list[float]], generations: int, feasible: bool
         "final_effective_crossovers": (
             float(np.mean(trace["crossovers_effective"][tail])) if trace["pc_mean"] else None
         ),
+        "final_mean_step": float(np.mean(trace["mean_step"][tail])) if trace["pc_mean"] else None,
+        "final_near_elite": float(np.mean(trace["near_elite"][tail])),
         "final_diversity": trace["diversity"][-1] if trace["diversity"] else None,
     }
