@@ -1,0 +1,86 @@
+"""``packmotion plan`` / ``paper``: JSON shape, per-axis layout, plots, exit status 2 on bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sim.cli import main
+from tests.plan_case import T_STAR_AXIS, T_STAR_SYNC
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _json(capsys, argv: list[str]) -> dict:
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_plan_json_sync(capsys) -> None:
+    out = _json(capsys, ["plan", "--method", "optimal", "--json"])
+    assert out["method"] == "optimal" and out["mode"] == "sync" and out["model"] == "bspline"
+    assert out["job"].endswith("seed.toml")
+    (res,) = out["results"]
+    assert set(res) >= {"axes", "segment_s", "total_s", "feasible", "max_ratio", "lower_bound_s",
+                        "evaluations", "wall_s"}
+    assert res["axes"] == ["x", "y", "z", "r"] and len(res["segment_s"]) == 7
+    assert res["feasible"] is True
+    assert res["total_s"] <= 1.0005 * T_STAR_SYNC, res["total_s"]
+    assert res["total_s"] >= res["lower_bound_s"]
+    assert max(res["max_ratio"].values()) <= 1 + 1e-6, res["max_ratio"]
+
+
+def test_plan_json_per_axis(capsys) -> None:
+    out = _json(capsys, ["plan", "--method", "optimal", "--mode", "per-axis", "--json"])
+    results = out["results"]
+    assert [r["axes"] for r in results] == [["x"], ["y"], ["z"], ["r"]]
+    for r, target in zip(results, T_STAR_AXIS, strict=False):
+        assert r["total_s"] <= 1.0005 * target, (r["axes"], r["total_s"], target)
+
+
+def test_plan_table_and_plots(capsys, tmp_path: Path) -> None:
+    assert main(["plan", "--method", "baseline", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "baseline" in text and "x,y,z,r" in text
+    png = tmp_path / "kinematics_baseline_sync.png"
+    assert png.stat().st_size > 10_000, png
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_paper_json(capsys) -> None:
+    out = _json(capsys, ["paper", "--json"])
+    rows = {(r["axis"], r["method"]): r for r in out["rows"]}
+    assert len(rows) == 9
+    x1 = rows[("x", 1)]
+    assert x1["row_sum_s"] == pytest.approx(14.495) and x1["sum_matches_stated"] is False
+    assert rows[("y", 1)]["sum_matches_stated"] is True
+    x3 = rows[("x", 3)]
+    # 110 deg in 0.3512 s: 313 deg/s against 90
+    assert x3["worst_avg_speed"] == pytest.approx(110 / 0.3512) and x3["worst_avg_segment"] == 6
+    assert x3["feasible"] is False and x3["stated_below_bound"] is True
+    assert all(not r["feasible"] for r in rows.values())
+
+
+def test_bad_job_exits_2_with_message(capsys, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text((REPO / "sim/jobs/seed.toml").read_text().replace("max_jerk = 45", "max_jerk = -1"))
+    assert main(["plan", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "axes[2].max_jerk" in err and "-1" in err, err
+    with pytest.raises(SystemExit) as info:
+        main(["plan", "--budget", "0"])
+    assert info.value.code == 2
+    assert "--budget" in capsys.readouterr().err
+
+
+def test_console_script_exits_2_without_traceback(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "plan", str(tmp_path / "nope.toml")],
+        capture_output=True, text=True, cwd=REPO, timeout=60,
+    )
+    assert proc.returncode == 2, proc
+    assert "Traceback" not in proc.stderr and "nope.toml" in proc.stderr, proc.stderr
