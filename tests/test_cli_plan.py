@@ -1,4 +1,4 @@
-"""``packmotion plan`` / ``paper``: JSON shape, per-axis layout, plots, exit status 2 on bad input."""
+"""``packmotion plan`` / ``paper``: JSON shape, per-axis layout, plots, exit 2 on bad input."""
 
 from __future__ import annotations
 
@@ -67,7 +67,8 @@ def test_paper_json(capsys) -> None:
 
 def test_bad_job_exits_2_with_message(capsys, tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
-    bad.write_text((REPO / "sim/jobs/seed.toml").read_text().replace("max_jerk = 45", "max_jerk = -1"))
+    seed = (REPO / "sim/jobs/seed.toml").read_text()
+    bad.write_text(seed.replace("max_jerk = 45", "max_jerk = -1"))
     assert main(["plan", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "bad.toml" in err and "axes[2].max_jerk" in err and "-1" in err, err

@@ -121,7 +121,7 @@ def test_unreadable_and_invalid_toml(tmp_path: Path) -> None:
         load_job(tmp_path / "missing.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("[[axes]\nname = 'x'\n")
-    with pytest.raises(JobError, match="bad.toml: not valid TOML"):
+    with pytest.raises(JobError, match=r"bad\.toml: not valid TOML"):
         load_job(bad)
     nan_file = tmp_path / "nan.toml"
     nan_file.write_text(SEED.read_text().replace("max_velocity = 85", "max_velocity = nan"))
