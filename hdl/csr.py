@@ -6,6 +6,8 @@ timing, plus a byte mask and an error flag (which the AXI4-Lite slave turns into
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from amaranth.hdl import Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
@@ -62,7 +64,7 @@ def _group_name(reg: Register) -> str:
     return (reg.wide or reg.name).lower()
 
 
-def _members(regmap: RegisterMap) -> dict[str, Out]:
+def _members(regmap: RegisterMap, external_w1c: frozenset[str]) -> dict[str, Out]:
     """One port group per register (one per 64-bit pair), one member per field."""
     groups: dict[str, Out] = {}
     for reg in regmap:
@@ -81,9 +83,13 @@ def _members(regmap: RegisterMap) -> dict[str, Out]:
                 members[f.name] = In(_shape(f), init=f.reset)
             elif acc is Access.RW:
                 members[f.name] = Out(_shape(f), init=f.reset)
+            elif acc is Access.W1C and reg.name in external_w1c:
+                members[f.name] = In(f.width, init=f.reset)
+                members[f.name + "_clr"] = Out(f.width)
             elif acc is Access.W1C:
                 members[f.name] = Out(f.width, init=f.reset)
                 members[f.name + "_set"] = In(f.width)
+                members[f.name + "_clr"] = Out(f.width)
             else:
                 members[f.name] = Out(_shape(f))
         if any(reg.field_access(f) is Access.WS for f in reg.fields):
@@ -104,6 +110,8 @@ class CSRBank(wiring.Component):
     addr_width : int or None
         Word-address bits of ``bus``; ``None`` takes :func:`min_addr_width`. Addresses beyond
         the map are unmapped (error). An AXI slave with byte-address width ``n`` needs ``n - 2``.
+    external_w1c : iterable of str
+        Names of ``W1C`` registers whose flags live in the fabric (see below).
 
     Members
     -------
@@ -119,7 +127,11 @@ class CSRBank(wiring.Component):
           undriven input (``ID``, ``VERSION``) reads as documented.
         - ``RW``: ``<field>`` output, the stored value (reset value after reset).
         - ``W1C``: ``<field>`` output, the sticky level; ``<field>_set`` input, bits to set
-          (a pulse or a level; set wins over a clear in the same cycle).
+          (a pulse or a level; set wins over a clear in the same cycle); ``<field>_clr``
+          output, the bits a write cleared, for one cycle, on the cycle after ``w_stb``.
+        - ``W1C`` registers named in ``external_w1c`` keep their flags in the fabric (e.g. the
+          interlocks' sticky fault register): ``<field>`` is an input read back as is and
+          ``<field>_clr`` the clear mask pulse to apply there; the bank stores nothing.
         - ``WS``: ``<field>`` output, the written field value for one cycle (0 otherwise), and
           ``stb``, a one-cycle pulse per write with at least one enabled byte (so a written 0
           is seen too), both on the cycle after ``w_stb``.
@@ -129,9 +141,19 @@ class CSRBank(wiring.Component):
     holding register that the next ``<pair>_HI`` write commits together with the high half.
     """
 
-    def __init__(self, regmap: RegisterMap = REGMAP, addr_width: int | None = None) -> None:
+    def __init__(
+        self,
+        regmap: RegisterMap = REGMAP,
+        addr_width: int | None = None,
+        external_w1c: Iterable[str] = (),
+    ) -> None:
         if not isinstance(regmap, RegisterMap):
             raise TypeError(f"Register map must be a RegisterMap, not {regmap!r}")
+        external = frozenset(external_w1c)
+        for name in sorted(external):
+            reg = regmap.by_name(name)
+            if not any(reg.field_access(f) is Access.W1C for f in reg.fields):
+                raise ValueError(f"External W1C register must have W1C fields, not {name!r}")
         need = min_addr_width(regmap)
         if addr_width is None:
             addr_width = need
@@ -141,7 +163,8 @@ class CSRBank(wiring.Component):
             )
         self.regmap = regmap
         self.addr_width = addr_width
-        super().__init__({"bus": In(CSRSignature(addr_width)), **_members(regmap)})
+        self.external_w1c = external
+        super().__init__({"bus": In(CSRSignature(addr_width)), **_members(regmap, external)})
 
     def port(self, name: str) -> object:
         """The port group of register (or 64-bit pair) ``name``, e.g. ``port("AXIS0_POS")``."""
@@ -183,9 +206,11 @@ class CSRBank(wiring.Component):
                     m.d.sync += getattr(group, f.name).eq(Mux(hit, (bus.w_data & bm)[sl], 0))
             for f in w1c:
                 sl = slice(f.offset, f.offset + f.width)
-                level = getattr(group, f.name)
                 clear = Mux(hit, (bus.w_data & bm)[sl], 0)
-                m.d.sync += level.eq((level & ~clear) | getattr(group, f.name + "_set"))
+                m.d.sync += getattr(group, f.name + "_clr").eq(clear)
+                if reg.name not in self.external_w1c:
+                    level = getattr(group, f.name)
+                    m.d.sync += level.eq((level & ~clear) | getattr(group, f.name + "_set"))
 
         # Reads: data and error registered, so they are valid the cycle after r_stb and hold.
         with m.If(bus.r_stb):

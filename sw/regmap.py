@@ -465,6 +465,9 @@ def _global_block(axes: int) -> list[Register]:
              "General outputs"),
         _reg("ENABLE", 0x060, RW, [Field("axes", 0, axes, doc="bit n: enable request axis n")],
              "Per-axis drive enable request (gated by the interlocks)"),
+        _reg("FAULT_STOP_ENABLE", 0x064, RW, _flags(_FAULTS, "stops motion: ", reset=0x0FF),
+             "Per fault source: 1 = the fault stops motion, 0 = flag and IRQ only (E-stop always "
+             "stops)"),
     ]
 
 

@@ -10,7 +10,7 @@ from hdl.csr import CSRBank
 from sim.model.regbank import RegBankModel, byte_mask
 from sw.regmap import REGMAP, Access
 
-UNMAPPED = (0x064, 0x0FC, 0x14C, 0x17C, 0x2CC, 0x3FC)  # gaps and beyond the map
+UNMAPPED = (0x068, 0x0FC, 0x14C, 0x17C, 0x2CC, 0x3FC)  # gaps and beyond the map
 
 
 class Bus:
@@ -38,8 +38,8 @@ class Bus:
         return not self.ctx.get(b.w_err)
 
 
-def run(testbench) -> None:
-    dut = CSRBank()
+def run(testbench, **kwargs) -> None:
+    dut = CSRBank(**kwargs)
     sim = Simulator(dut)
     sim.add_clock(1e-8)
 
@@ -243,3 +243,36 @@ def test_random_transactions_match_the_model() -> None:
         assert byte_mask(0b1001) == 0xFF00_00FF
 
     run(tb)
+
+
+def test_w1c_clear_pulse_reports_the_written_ones() -> None:
+    async def tb(ctx, dut, bus: Bus) -> None:
+        assert await bus.write(REGMAP.by_name("FAULT").offset, 0b1_0000_0110, mask=0b0001)
+        got = (ctx.get(dut.fault.limit_clr), ctx.get(dut.fault.alarm_clr),
+               ctx.get(dut.fault.timing_wait_clr))
+        assert got == (1, 1, 0), f"(limit, alarm, timing_wait) clear pulses {got}, byte 1 off"
+        await ctx.tick()
+        assert ctx.get(dut.fault.limit_clr) == 0, "clear pulse longer than one cycle"
+
+    run(tb)
+
+
+def test_external_w1c_reads_the_fabric_and_only_pulses_clears() -> None:
+    async def tb(ctx, dut, bus: Bus) -> None:
+        addr = REGMAP.by_name("FAULT").offset
+        ctx.set(dut.fault.estop, 1)
+        ctx.set(dut.fault.watchdog, 1)
+        data, ok = await bus.read(addr)
+        assert ok and data == 0b1001, f"external FAULT reads 0x{data:x}, fabric drives 0b1001"
+        assert await bus.write(addr, 0b1000)
+        got = (ctx.get(dut.fault.watchdog_clr), ctx.get(dut.fault.estop_clr))
+        assert got == (1, 0), f"(watchdog, estop) clear pulses {got} after writing 0b1000"
+        data, _ = await bus.read(addr)
+        assert data == 0b1001, "the bank must not store external flags"
+        model = RegBankModel(external_w1c=["FAULT"])
+        model.drive("FAULT", 0b1001)
+        assert model.read_word(addr) == (0b1001, True)
+        assert model.write_word(addr, 0b1000) and model.clears == [("FAULT", 0b1000)]
+        assert model.read_word(addr) == (0b1001, True)
+
+    run(tb, external_w1c=["FAULT"])

@@ -7,7 +7,8 @@ semantics are those documented in ``sw.regmap``:
 - ``R``: the value the fabric drives (:meth:`RegBankModel.drive`); writes to a register without
   any writable field answer an error and change nothing;
 - ``RW``: stored, read back; partial writes change only the enabled bytes;
-- ``W1C``: set by the fabric (:meth:`RegBankModel.raise_flags`), cleared by writing 1;
+- ``W1C``: set by the fabric (:meth:`RegBankModel.raise_flags`), cleared by writing 1 (or,
+  for ``external_w1c`` registers, kept by the fabric and only the clear mask reported);
 - ``WS``: a write with at least one enabled byte fires the register's strobe with the written
   value (disabled bytes 0); reads return 0; fired strobes go to ``on_strobe`` and ``strobes``;
 - 64-bit pairs: reading ``_LO`` latches the ``R`` high half into a shadow that ``_HI`` returns;
@@ -18,7 +19,7 @@ Imports neither amaranth nor cocotb; integers only.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from sw.bus import BusError
@@ -61,22 +62,39 @@ class RegBankModel:
     on_strobe : callable(name, word) or None
         Called for every fired strobe with the register name and the written word (only the
         ``WS`` field bits of the enabled bytes).
+    external_w1c : iterable of str
+        ``W1C`` registers whose flags live in the fabric (as ``hdl.csr.CSRBank``'s argument):
+        reads return the driven bits (:meth:`drive`), writes only report the clear mask.
+    on_clear : callable(name, bits) or None
+        Called for every write that clears ``W1C`` bits, with the bits written 1 (enabled
+        bytes only), whether or not they were set.
 
     Attributes
     ----------
     strobes : list of (str, int)
         Every fired strobe, in order (clear it when you have consumed it).
+    clears : list of (str, int)
+        Every non-zero W1C clear mask written, in order.
     """
 
     def __init__(
         self,
         regmap: RegisterMap = REGMAP,
         on_strobe: Callable[[str, int], None] | None = None,
+        external_w1c: Iterable[str] = (),
+        on_clear: Callable[[str, int], None] | None = None,
     ) -> None:
         self.regmap = regmap
         self.on_strobe = on_strobe
+        self.on_clear = on_clear
+        self.external_w1c = frozenset(regmap.by_name(n).name for n in external_w1c)
         self._masks = {r.name: _masks(r) for r in regmap}
+        for name in self.external_w1c:  # the fabric's bits are read like R fields
+            m = self._masks[name]
+            self._masks[name] = _Masks(m.r | m.w1c, m.rw, 0, m.ws)
+        self._ext_w1c = {n: _masks(regmap.by_name(n)).w1c for n in self.external_w1c}
         self.strobes: list[tuple[str, int]] = []
+        self.clears: list[tuple[str, int]] = []
         self.reset()
 
     def reset(self) -> None:
@@ -84,6 +102,7 @@ class RegBankModel:
         resets = {r.name: r.reset & _WORD for r in self.regmap}
         self._inputs = dict(resets)
         self._store = dict(resets)
+        self.clears.clear()
         self._shadow = {w.name: w.hi.reset & _WORD for w in self.regmap.wide.values()}
         self._pending_lo = {w.name: w.lo.reset & _WORD for w in self.regmap.wide.values()}
         self.strobes.clear()
@@ -159,6 +178,11 @@ class RegBankModel:
                 self._store[wide.lo.name] = self._pending_lo[reg.wide]
             new &= ~(data & bm & m.w1c)
             self._store[reg.name] = new
+        cleared = data & bm & (m.w1c | self._ext_w1c.get(reg.name, 0))
+        if cleared:
+            self.clears.append((reg.name, cleared))
+            if self.on_clear is not None:
+                self.on_clear(reg.name, cleared)
         if m.ws and bm:
             word = data & bm & m.ws
             self.strobes.append((reg.name, word))
