@@ -147,7 +147,8 @@ class InputConditioner(wiring.Component):
     n_axes : int
         Number of axes (one limit_min, limit_max and alarm input each), default 4.
     debounce_width : int
-        Width of the ``debounce`` port [bits], default 20 (21 ms at 50 MHz); at least 16.
+        Width of the ``debounce`` port [bits], 16..32, default 24 (the DEBOUNCE register; 335 ms
+        at 50 MHz).
 
     Members
     -------
@@ -169,7 +170,7 @@ class InputConditioner(wiring.Component):
         Debounced levels, 1 = active, registered; ``2 + max(debounce, 1)`` cycles after the pin.
     """
 
-    def __init__(self, n_axes: int = 4, debounce_width: int = 20) -> None:
+    def __init__(self, n_axes: int = 4, debounce_width: int = 24) -> None:
         try:
             n_axes = _check_axes(n_axes)
         except ValueError as error:
