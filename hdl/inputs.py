@@ -128,14 +128,18 @@ class Debouncer(wiring.Component):
         m = Module()
         # Cycles the input has already differed from the accepted level before this one.
         count = Signal(self._width)
+        # One adder and equal-width compare operands: no Verilator WIDTH warnings.
+        count_next = Signal(self._width + 1)
+        m.d.comb += count_next.eq(count + 1)
+        # count + 1 >= debounce, split at the carry so both sides have the port's width.
+        reached = count_next[self._width] | (count_next[:self._width] >= self.debounce)
         with m.If(self.i == self.o):
             m.d.sync += count.eq(0)
-        # count + 1 >= debounce, written so that debounce = 0 behaves as 1.
-        with m.Elif(count + 1 >= self.debounce):
+        with m.Elif(reached):  # debounce = 0 behaves as 1: count + 1 >= 0 always holds
             m.d.sync += [self.o.eq(self.i), count.eq(0)]
         with m.Else():
             # Cannot wrap: the branch above fires once count + 1 reaches debounce <= 2**width-1.
-            m.d.sync += count.eq(count + 1)
+            m.d.sync += count.eq(count_next[:self._width])
         return m
 
 

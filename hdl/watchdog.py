@@ -68,14 +68,19 @@ class Watchdog(wiring.Component):
         m = Module()
         # Cycles since the last kick, minus one; frozen once expired so it cannot wrap.
         count = Signal(self.period_width)
-        with m.If(self.period == 0):
+        # One adder and equal-width compare operands: no Verilator WIDTH warnings.
+        count_next = Signal(self.period_width + 1)
+        m.d.comb += count_next.eq(count + 1)
+        # count + 1 >= period, split at the carry so both sides have the port's width.
+        reached = count_next[self.period_width] | (count_next[:self.period_width] >= self.period)
+        with m.If(~self.period.any()):
             m.d.sync += [self.armed.eq(0), self.expired.eq(0), count.eq(0)]
         with m.Elif(self.kick):
             m.d.sync += [self.armed.eq(1), self.expired.eq(0), count.eq(0)]
         with m.Elif(self.armed & ~self.expired):
             # Expire on the edge that ends cycle k + P (count = P - 1 there).
-            with m.If(count + 1 >= self.period):
+            with m.If(reached):
                 m.d.sync += self.expired.eq(1)
             with m.Else():
-                m.d.sync += count.eq(count + 1)
+                m.d.sync += count.eq(count_next[:self.period_width])
         return m
