@@ -89,7 +89,9 @@ class AxilBankTop(wiring.Component):
                 for f in sorted(reg.fields, key=lambda f: f.offset):
                     if reg.field_access(f) is not Access.WS:
                         continue
-                    parts += [Signal(f.offset - pos), getattr(group, f.name)]
+                    if f.offset > pos:
+                        parts.append(Signal(f.offset - pos))
+                    parts.append(getattr(group, f.name))
                     pos = f.offset + f.width
                 with m.If(group.stb):
                     m.d.sync += [count.eq(count + 1), last.eq(Cat(*parts))]

@@ -187,8 +187,20 @@ class CSRBank(wiring.Component):
                 pending_lo[wide.name] = Signal(32, init=wide.lo.reset,
                                                name=f"{wide.name.lower()}_pending_lo")
 
-        # Per register: a comb "write hit" and the strobe/W1C logic that runs outside the
-        # address switch, because set inputs and strobe clearing act on every cycle.
+        # Address decode once per register; the storage logic below uses plain Ifs on these
+        # (not a Switch per signal) so the Verilog has no incomplete case statements.
+        sel_vec = Signal(len(self.regmap))  # one-hot: the register at bus.addr
+        with m.Switch(bus.addr):
+            for i, reg in enumerate(self.regmap):
+                with m.Case(reg.offset // 4):
+                    m.d.comb += sel_vec.eq(1 << i)
+            with m.Default():
+                m.d.comb += sel_vec.eq(0)
+        sel = {reg.name: sel_vec[i] for i, reg in enumerate(self.regmap)}
+        writable = Signal()
+        m.d.comb += writable.eq(Cat(*(sel[r.name] for r in self.regmap if r.writable)).any())
+
+        # Strobes and W1C flags act on every cycle (pulses end, set inputs), outside the If.
         for reg in self.regmap:
             if reg.wide is not None:
                 continue
@@ -198,7 +210,7 @@ class CSRBank(wiring.Component):
             if not ws and not w1c:
                 continue
             hit = Signal(name=f"{reg.name.lower()}_w_hit")
-            m.d.comb += hit.eq(bus.w_stb & (bus.addr == reg.offset // 4))
+            m.d.comb += hit.eq(bus.w_stb & sel[reg.name])
             if ws:
                 m.d.sync += group.stb.eq(hit & (bus.w_mask != 0))
                 for f in ws:
@@ -218,31 +230,29 @@ class CSRBank(wiring.Component):
             with m.Switch(bus.addr):
                 for reg in self.regmap:
                     with m.Case(reg.offset // 4):
-                        m.d.sync += bus.r_data.eq(self._read_word(m, reg, shadow_hi))
+                        m.d.sync += bus.r_data.eq(self._read_word(reg, shadow_hi))
                 with m.Default():
                     m.d.sync += [bus.r_data.eq(0), bus.r_err.eq(1)]
+        for wide in self.regmap.wide.values():
+            if wide.access is Access.R:  # reading LO latches HI: an atomic 64-bit read
+                with m.If(bus.r_stb & sel[wide.lo.name]):
+                    m.d.sync += shadow_hi[wide.name].eq(self.port(wide.name).value[32:])
 
         # Writes: RW storage (read-modify-write of the enabled bytes); errors change nothing.
         with m.If(bus.w_stb):
-            with m.Switch(bus.addr):
-                for reg in self.regmap:
-                    with m.Case(reg.offset // 4):
-                        m.d.sync += bus.w_err.eq(0 if reg.writable else 1)
-                        self._write_rw(m, reg, bm, pending_lo)
-                with m.Default():
-                    m.d.sync += bus.w_err.eq(1)
+            m.d.sync += bus.w_err.eq(~writable)
+        for reg in self.regmap:
+            with m.If(bus.w_stb & sel[reg.name]):
+                self._write_rw(m, reg, bm, pending_lo)
         return m
 
-    def _read_word(self, m: Module, reg: Register, shadow_hi: dict[str, Signal]) -> object:
+    def _read_word(self, reg: Register, shadow_hi: dict[str, Signal]) -> object:
         if reg.wide is not None:
             wide = self.regmap.wide[reg.wide]
             value = self.port(reg.wide).value.as_unsigned()
             if wide.access is not Access.R:
                 return value[32 * reg.half:32 * reg.half + 32]
-            if reg.half == 0:
-                m.d.sync += shadow_hi[reg.wide].eq(value[32:])
-                return value[:32]
-            return shadow_hi[reg.wide]
+            return value[:32] if reg.half == 0 else shadow_hi[reg.wide]
         word = Const(0, 32)
         group = self.port(reg.name)
         for f in reg.fields:
