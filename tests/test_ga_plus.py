@@ -60,6 +60,35 @@ def test_local_search_converges_on_an_ill_conditioned_bowl() -> None:
 def test_params_rejected_with_the_value() -> None:
     with pytest.raises(ValueError, match=r"pc_range .* not \(0\.3, 0\.5\)"):
         GAPlusParams(pc_range=(0.3, 0.5))
+    with pytest.raises(ValueError, match=r"n_local must be 0 .* not 1"):
+        GAPlusParams(n_local=1)
+
+
+def _vs_optimal(case: int) -> None:
+    """ga+ against the independent deterministic planner (multistart SLSQP) on a random case."""
+    from sw.plan.optimal import plan_optimal
+    from sw.plan.run import feasible_durations
+
+    reference = feasible_durations(random_problem(case),
+                                   plan_optimal(random_problem(case), seed=0,
+                                                budget=20_000).durations).sum()
+    out = plan_ga_plus(random_problem(case, budget=20_000), seed=case, budget=20_000)
+    total = float(out.durations.sum())
+    assert reference * (1 - 1e-3) <= total <= reference * 1.005, (
+        f"case {case}: ga+ {total:.5f} s, optimal {reference:.5f} s, "
+        f"ratio {total / reference:.5f}"
+    )
+
+
+@pytest.mark.parametrize("case", [0, 5])
+def test_random_cases_match_the_optimal_planner(case: int) -> None:
+    _vs_optimal(case)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", range(10, 30))
+def test_random_cases_match_the_optimal_planner_long(case: int) -> None:
+    _vs_optimal(case)
 
 
 @pytest.mark.parametrize("case", range(6))

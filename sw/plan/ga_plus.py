@@ -13,9 +13,11 @@ things, each against one cause of the stall:
    a candidate closer than ``dup_tol`` (max-norm in ``log h``) to an already chosen one is
    dropped, so copies of the elite cannot fill the population.
 3. **Restarts on stagnation.** When the best has not improved by ``restart_tol`` for
-   ``patience`` generations, everything but the elite is replaced by fresh random shapes.
+   ``patience`` generations, everything in the GA population but the elite is replaced by fresh
+   random shapes (the local search below keeps its state).
 4. **Adaptive rates with floors.** Eq. 12 / 13 style rates fall as fitness rises above the mean,
-   but never below ``pc_floor`` / ``pm_floor``: the strong individuals keep breeding.
+   but never below the floors (second entries of ``pc_range`` / ``pm_range``): the strong
+   individuals keep breeding.
 5. **Local refinement of the elite.** Each generation also samples ``n_local`` shapes from a
    Gaussian around the elite whose covariance is learnt from successful steps (a small
    (1+λ) evolution strategy with the one-fifth success rule and a rank-one covariance update),
@@ -50,7 +52,7 @@ class GAPlusParams:
     pop_size : int
         GA children per generation, and survivors kept.
     n_local : int
-        Samples around the elite per generation (local refinement).
+        Samples around the elite per generation (local refinement); 0 switches it off.
     pc_range : tuple of float
         Crossover probability for the weakest and for the best pair; the floor is the second.
     pm_range : tuple of float
@@ -76,20 +78,25 @@ class GAPlusParams:
     sigma_range: tuple[float, float] = (0.3, 0.03)
     blx_alpha: float = 0.3
     dup_tol: float = 1e-3
-    patience: int = 40
+    patience: int = 100
     restart_tol: float = 1e-5
     local_sigma0: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("pop_size", "n_local", "patience"):
+        for name in ("pop_size", "patience"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 2:
                 raise ValueError(f"{name} must be an integer ≥ 2, not {v!r}")
+        if not isinstance(self.n_local, int) or self.n_local == 1 or self.n_local < 0:
+            raise ValueError(f"n_local must be 0 (no refinement) or an integer ≥ 2, not "
+                             f"{self.n_local!r}")
         for name in ("pc_range", "pm_range"):
             hi, lo = getattr(self, name)
-            if not 1.0 >= hi >= lo > 0.0:
-                raise ValueError(f"{name} must be (high, floor) with 1 ≥ high ≥ floor > 0, not "
+            if not 1.0 >= hi >= lo >= 0.0:
+                raise ValueError(f"{name} must be (high, floor) with 1 ≥ high ≥ floor ≥ 0, not "
                                  f"{getattr(self, name)!r}")
+        if not self.dup_tol >= 0.0:
+            raise ValueError(f"dup_tol must be ≥ 0, not {self.dup_tol!r}")
         big, small = self.sigma_range
         if not big >= small > 0.0:
             raise ValueError(f"sigma_range must be (large, small) with large ≥ small > 0, not "
@@ -202,6 +209,33 @@ class _LocalSearch:
         self.sigma = float(np.clip(self.sigma, 1e-9, 1.0))
 
 
+def _breed(
+    U: np.ndarray, cost: np.ndarray, p: GAPlusParams, rng: np.random.Generator
+) -> tuple[np.ndarray, float, float]:
+    """``pop_size`` children of the population ``U`` (``log h`` shapes) and the mean Pc / Pm."""
+    N = U.shape[0]
+    score = _score(cost)
+    # Binary tournaments pick parents; pair strength sets the crossover rate (eq. 12 shape).
+    i, j = rng.integers(0, N, (2, p.pop_size))
+    par = np.where(cost[i] <= cost[j], i, j)
+    a, b = par[0::2], par[1::2]
+    pc = _ramp(np.maximum(score[a], score[b]), *p.pc_range)
+    A, B = U[a], U[b]
+    lo_ab, d = np.minimum(A, B), np.abs(A - B)
+    cross = (rng.random(a.size) < pc)[:, None]
+    C1 = np.where(cross, rng.uniform(lo_ab - p.blx_alpha * d, lo_ab + (1 + p.blx_alpha) * d), A)
+    C2 = np.where(cross, rng.uniform(lo_ab - p.blx_alpha * d, lo_ab + (1 + p.blx_alpha) * d), B)
+    children = np.concatenate([C1, C2])
+    # Mutation (eq. 13 shape): weak parents get frequent large steps, strong ones rarer small
+    # steps, with floors so that the best still move.
+    s_par = np.concatenate([score[a], score[b]])
+    pm = _ramp(s_par, *p.pm_range)
+    sigma = _ramp(s_par, *p.sigma_range)
+    hit = rng.random(children.shape) < pm[:, None]
+    children = children + hit * sigma[:, None] * rng.standard_normal(children.shape)
+    return children, float(pc.mean()), float(pm.mean())
+
+
 def plan_ga_plus(
     problem: Any,
     *,
@@ -245,53 +279,36 @@ def plan_ga_plus(
     U = fresh(min(p.pop_size, budget))
     cost = ev.feasible_total(np.exp(U))
     best_u, best_cost = U[np.argmin(cost)].copy(), float(cost.min())
-    local = _LocalSearch(best_u, p.local_sigma0, p.n_local)
+    local = _LocalSearch(best_u, p.local_sigma0, p.n_local) if p.n_local else None
     history: list[tuple[float, float]] = []
     trace: dict[str, list[float]] = {"diversity": [], "local_sigma": [], "pc_mean": [],
                                      "pm_mean": []}
     restarts: list[int] = []
-    last_gain, generation = 0, 0
+    last_gain, generation, restart_pending = 0, 0, False
     try:
         while True:
             history.append((best_cost, float(cost.mean())))
             trace["diversity"].append(diversity(np.exp(U)))
-            trace["local_sigma"].append(local.sigma)
+            trace["local_sigma"].append(local.sigma if local else math.nan)
             if ev.remaining <= 0:
                 break
             generation += 1
-            N = U.shape[0]
-            score = _score(cost)
+            if restart_pending:
+                children, pc_mean, pm_mean = fresh(p.pop_size), math.nan, math.nan
+                restart_pending = False
+            else:
+                children, pc_mean, pm_mean = _breed(U, cost, p, rng)
 
-            # Binary tournaments pick parents; pair strength sets the crossover rate (eq. 12).
-            i, j = rng.integers(0, N, (2, p.pop_size))
-            par = np.where(cost[i] <= cost[j], i, j)
-            a, b = par[0::2], par[1::2]
-            pc = _ramp(np.maximum(score[a], score[b]), *p.pc_range)
-            A, B = U[a], U[b]
-            lo_ab, d = np.minimum(A, B), np.abs(A - B)
-            cross = (rng.random(a.size) < pc)[:, None]
-            C1 = np.where(cross, rng.uniform(lo_ab - p.blx_alpha * d,
-                                              lo_ab + (1 + p.blx_alpha) * d), A)
-            C2 = np.where(cross, rng.uniform(lo_ab - p.blx_alpha * d,
-                                              lo_ab + (1 + p.blx_alpha) * d), B)
-            children = np.concatenate([C1, C2])
-            # Mutation (eq. 13 shape): weak parents get frequent large steps, strong ones rarer
-            # small steps, with floors so the best still move.
-            s_par = np.concatenate([score[a], score[b]])
-            pm = _ramp(s_par, *p.pm_range)
-            sigma = _ramp(s_par, *p.sigma_range)
-            hit = rng.random(children.shape) < pm[:, None]
-            children = children + hit * sigma[:, None] * rng.standard_normal(children.shape)
-
-            around = local.sample(rng)
+            around = local.sample(rng) if local else np.empty((0, n_seg))
             cand = np.concatenate([_center(children), around])
             c_cost = ev.feasible_total(np.exp(cand))
             cand = cand[: c_cost.size]
             n_child = min(children.shape[0], c_cost.size)
-            local.update(c_cost[n_child:])
             cand = _center(cand)
-            if n_child and c_cost[:n_child].min() < min(best_cost, c_cost[n_child:].min(
-                    initial=np.inf)):
+            if local is not None:
+                local.update(c_cost[n_child:])
+            if local is not None and n_child and c_cost[:n_child].min() < min(
+                    best_cost, c_cost[n_child:].min(initial=np.inf)):
                 # The GA found a better basin than the local search: move the search there.
                 local.mean = cand[int(np.argmin(c_cost[:n_child]))].copy()
 
@@ -303,14 +320,16 @@ def plan_ga_plus(
             if cost[0] < best_cost:
                 best_u, best_cost = U[0].copy(), float(cost[0])
 
-            trace["pc_mean"].append(float(pc.mean()))
-            trace["pm_mean"].append(float(pm.mean()))
+            trace["pc_mean"].append(pc_mean)
+            trace["pm_mean"].append(pm_mean)
             if generation - last_gain >= p.patience:
-                # Stagnation: keep the elite, re-seed the rest, restart the local search.
-                U = np.concatenate([U[:1], fresh(p.pop_size - 1)])
-                cost = np.concatenate([cost[:1], np.full(p.pop_size - 1, np.inf)])
-                U, cost = _evaluate_fresh(ev, U, cost)
-                local.reset(best_u)
+                # Stagnation: keep the elite, re-seed the rest of the GA population.
+                # The fresh shapes are the next generation's children: still one call each.
+                U, cost, restart_pending = U[:1], cost[:1], True
+                # The local search keeps learning across GA restarts (resetting it wastes what
+                # its covariance has learnt) unless its step has collapsed to nothing.
+                if local is not None and local.sigma < 1e-4 * local.sigma0:
+                    local.reset(best_u)
                 restarts.append(generation)
                 last_gain = generation
     except BudgetExhausted:
@@ -332,17 +351,3 @@ def plan_ga_plus(
     }
     return PlannerOutput(durations=durations, history=history, evaluations=ev.used, notes=notes)
 
-
-def _evaluate_fresh(
-    ev: BudgetedEvaluator, U: np.ndarray, cost: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Evaluate the not-yet-evaluated rows (cost inf); drop those the budget cannot pay for."""
-    todo = np.flatnonzero(~np.isfinite(cost))
-    if todo.size == 0 or ev.remaining <= 0:
-        keep = np.isfinite(cost)
-        return U[keep], cost[keep]
-    c = ev.feasible_total(np.exp(U[todo]))
-    cost = cost.copy()
-    cost[todo[: c.size]] = c
-    keep = np.isfinite(cost)
-    return U[keep], cost[keep]
