@@ -8,12 +8,19 @@ documented timing (reactions in the same cycle as the conditioned input, registe
 from __future__ import annotations
 
 import random
+import time
 
 import pytest
+from amaranth.hdl import Elaboratable, Module
+from amaranth.lib import wiring
 from amaranth.sim import Simulator
 
+from hdl.inputs import InputConditioner
 from hdl.interlocks import Interlocks, fault_names
+from hdl.watchdog import Watchdog
+from sim.model.inputs import InputsModel
 from sim.model.interlocks import InterlocksModel
+from sim.model.watchdog import predict_watchdog
 
 ESTOP, LIMIT, ALARM, WATCHDOG, WIRING, UNDERRUN, OVERFLOW, BAD_VALUE, TIMING_WAIT = range(9)
 CONDITIONED = ("estop", "limit_min", "limit_max", "alarm", "material")
@@ -233,3 +240,111 @@ def test_model_matches_rtl_on_random_sequences(seed, n_axes, n_ext):
         )
     # The case must exercise the logic, or a match proves little.
     assert len(set(got["cause_source"])) >= 3 and any(got["kill"]) and any(got["stop_request"])
+
+
+class _Chain(Elaboratable):
+    """Pins → InputConditioner → Interlocks ← Watchdog, as the motion core wires them."""
+
+    def __init__(self, n_axes: int) -> None:
+        self.cond = InputConditioner(n_axes)
+        self.lock = Interlocks(n_axes)
+        self.wdt = Watchdog()
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        m.submodules.cond, m.submodules.lock, m.submodules.wdt = self.cond, self.lock, self.wdt
+        wiring.connect(m, self.cond.conditioned, self.lock.inputs)
+        m.d.comb += self.lock.watchdog_expired.eq(self.wdt.expired)
+        return m
+
+
+def test_composed_models_match_the_wired_blocks():
+    """InputsModel + predict_watchdog + InterlocksModel == the three blocks wired together."""
+    rng = random.Random(7)
+    n_axes, n, debounce, period = 2, 1500, 3, 40
+    groups = {"estop": 1, "limit_min": n_axes, "limit_max": n_axes, "alarm": n_axes,
+              "material": 1}
+    inputs = InputsModel(n_axes, debounce=debounce)
+    pins: dict[tuple[str, int], list[tuple[int, int]]] = {}
+    for group, width in groups.items():
+        for b in range(width):
+            idle, changes, c = inputs.idle_level(group), [], rng.randrange(0, 200)
+            level = idle
+            while c < n:
+                level ^= 1  # alternate active bursts (1..8 cycles) and idle gaps
+                changes.append((c, level))
+                c += rng.randint(1, 8) if level != idle else rng.randint(20, 400)
+            pins[group, b] = changes
+    kicks = sorted({*range(5, 600, 37), *range(900, 1400, 40)})  # one gap of 300: expires
+    clears = {c: rng.getrandbits(9) for c in range(0, n, 23)}
+    config = {"reaction": 0b000101010, "irq_enable": 0x3FF, "enable_request": 0b11}
+
+    chain = _Chain(n_axes)
+    lock = chain.lock
+    seen: dict[str, list[int]] = {name: [] for name in OUTPUTS}
+
+    async def bench(ctx):
+        ctx.set(chain.cond.debounce, debounce)
+        ctx.set(chain.wdt.period, period)
+        for name, value in config.items():
+            ctx.set(getattr(lock, name), value)
+        levels = {key: inputs.idle_level(key[0]) for key in pins}
+        at = {key: dict(changes) for key, changes in pins.items()}
+        for c in range(n):
+            for key in pins:
+                levels[key] = at[key].get(c, levels[key])
+            for group, width in groups.items():
+                word = sum(levels[group, b] << b for b in range(width))
+                ctx.set(getattr(chain.cond, f"{group}_pin"), word)
+            ctx.set(chain.wdt.kick, int(c in kicks))
+            ctx.set(lock.clear_stb, int(c in clears))
+            ctx.set(lock.clear, clears.get(c, 0))
+            for name in OUTPUTS:
+                seen[name].append(ctx.get(getattr(lock, name)))
+            await ctx.tick()
+
+    sim = Simulator(chain)
+    sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    sim.run()
+
+    model = InterlocksModel(n_axes)
+    model.set(0, **config)
+    for group, width in groups.items():
+        per_bit = [dict(inputs.condition(group, b, pins[group, b])) for b in range(width)]
+        word = 0
+        for c in sorted({c for changes in per_bit for c in changes}):
+            for b in range(width):
+                if c in per_bit[b]:
+                    word = (word & ~(1 << b)) | (per_bit[b][c] << b)
+            model.set(c, **{group: word})
+    for c, v in predict_watchdog(kicks, period).expired:
+        model.set(c, watchdog_expired=v)
+    for c, mask in clears.items():
+        model.clear(c, mask)
+    model.run_until(n)
+    for name in OUTPUTS:
+        expected = [model.value(name, c) for c in range(n)]
+        bad = [c for c in range(n) if seen[name][c] != expected[c]]
+        assert not bad, (
+            f"{name}: wired RTL != composed model at cycles {bad[:8]}; RTL "
+            f"{seen[name][max(bad[0] - 2, 0):bad[0] + 3]}, model "
+            f"{expected[max(bad[0] - 2, 0):bad[0] + 3]}"
+        )
+    assert seen["faults"].count(0) < n and any(v >> WATCHDOG & 1 for v in seen["faults"])
+
+
+def test_model_cost_is_per_event_not_per_cycle():
+    """A billion-cycle run with a few hundred events is evaluated in well under a second."""
+    model = InterlocksModel()
+    for k in range(200):
+        model.set(k * 5_000_000, alarm=(k % 2) << 1)
+        model.clear(k * 5_000_000 + 1_000_000, 1 << ALARM)
+    start = time.perf_counter()
+    model.run_until(1_000_000_000)
+    elapsed = time.perf_counter() - start
+    assert elapsed < 1.0, f"model took {elapsed:.2f} s for 1e9 cycles / 400 events"
+    # 100 alarms (odd k), each cleared after its release except the last one (still active):
+    # the initial 0, 100 rises, 99 falls.
+    assert len(model.history["kill"]) == 200, model.history["kill"][:5]
+    assert model.history["kill"][1:3] == [(5_000_000, 1), (11_000_001, 0)]

@@ -23,6 +23,7 @@ integer operations on bit masks.
 
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass, replace
 
 __all__ = ["InterlocksModel", "InterlocksState"]
@@ -97,6 +98,7 @@ class InterlocksModel:
         self.cycle = 0  # next cycle to evaluate
         self._level_events: dict[int, dict[str, int]] = {}
         self._strobes: dict[int, dict[str, int]] = {}
+        self._event_heap: list[int] = []  # cycles with a level change or strobe (may repeat)
         self.history: dict[str, list[tuple[int, int]]] = {name: [] for name in self.OUTPUTS}
 
     # -- feeding events -----------------------------------------------------------------------
@@ -116,16 +118,19 @@ class InterlocksModel:
             if not isinstance(value, int) or value < 0:
                 raise ValueError(f"{name} must be a non-negative integer mask, not {value!r}")
         self._level_events.setdefault(cycle, {}).update(levels)
+        heapq.heappush(self._event_heap, cycle)
 
     def clear(self, cycle: int, mask: int) -> None:
         """W1C write of the fault register in ``cycle`` (``clear`` = mask, ``clear_stb`` high)."""
         self._check_cycle(cycle)
         self._strobes.setdefault(cycle, {})["clear"] = mask
+        heapq.heappush(self._event_heap, cycle)
 
     def clear_material(self, cycle: int) -> None:
         """``material_clear`` strobe in ``cycle``."""
         self._check_cycle(cycle)
         self._strobes.setdefault(cycle, {})["material_clear"] = 1
+        heapq.heappush(self._event_heap, cycle)
 
     # -- evaluation ---------------------------------------------------------------------------
     def outputs(self, state: InterlocksState | None = None) -> dict[str, int]:
@@ -252,10 +257,12 @@ class InterlocksModel:
             settled = nxt == self.state
             self.state = nxt
             self.cycle = c + 1
+            heap = self._event_heap
+            while heap and heap[0] <= c:
+                heapq.heappop(heap)
             if settled:
                 # Nothing changes until the next event: jump there (outputs stay recorded).
-                upcoming = [e for e in (*self._level_events, *self._strobes) if e > c]
-                self.cycle = min([end, *upcoming])
+                self.cycle = min(end, heap[0]) if heap else end
 
     def value(self, name: str, cycle: int) -> int:
         """An output's value in ``cycle`` (which must have been evaluated)."""
