@@ -20,7 +20,7 @@ from hdl.interlocks import Interlocks, fault_names
 from hdl.watchdog import Watchdog
 from sim.model.inputs import InputsModel
 from sim.model.interlocks import InterlocksModel
-from sim.model.watchdog import predict_watchdog
+from sim.model.watchdog import WatchdogModel, predict_watchdog
 
 ESTOP, LIMIT, ALARM, WATCHDOG, WIRING, UNDERRUN, OVERFLOW, BAD_VALUE, TIMING_WAIT = range(9)
 CONDITIONED = ("estop", "limit_min", "limit_max", "alarm", "material")
@@ -311,14 +311,21 @@ def test_composed_models_match_the_wired_blocks():
     model = InterlocksModel(n_axes)
     model.set(0, **config)
     for group, width in groups.items():
-        per_bit = [dict(inputs.condition(group, b, pins[group, b])) for b in range(width)]
-        word = 0
-        for c in sorted({c for changes in per_bit for c in changes}):
+        # The group's raw pin word as a change list, then the whole-group conditioner model.
+        word, pin_word = inputs.idle_level(group) * ((1 << width) - 1), []
+        at = [dict(pins[group, b]) for b in range(width)]
+        for c in sorted({c for b in range(width) for c in at[b]}):
             for b in range(width):
-                if c in per_bit[b]:
-                    word = (word & ~(1 << b)) | (per_bit[b][c] << b)
-            model.set(c, **{group: word})
-    for c, v in predict_watchdog(kicks, period).expired:
+                if c in at[b]:
+                    word = (word & ~(1 << b)) | (at[b][c] << b)
+            pin_word.append((c, word))
+        for c, mask in inputs.condition_group(group, pin_word):
+            model.set(c, **{group: mask})
+    wdt = WatchdogModel(period)
+    for c in kicks:
+        wdt.kick(c)
+    assert wdt.trace() == predict_watchdog(kicks, period)
+    for c, v in wdt.trace().expired:
         model.set(c, watchdog_expired=v)
     for c, mask in clears.items():
         model.clear(c, mask)

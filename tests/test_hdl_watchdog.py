@@ -11,7 +11,7 @@ import pytest
 from amaranth.sim import Simulator
 
 from hdl.watchdog import Watchdog
-from sim.model.watchdog import predict_watchdog
+from sim.model.watchdog import WatchdogModel, predict_watchdog
 
 
 def run_watchdog(n: int, kicks: set[int], period: list[int] | int) -> tuple[list[int], list[int]]:
@@ -137,3 +137,16 @@ def test_model_matches_rtl_on_random_kicks(seed):
             f"model {expected[bad[0] - 3:bad[0] + 3]}"
         )
     assert any(expired), f"seed {seed}: random case never expired (weak test)"
+
+
+def test_incremental_model_by_hand():
+    model = WatchdogModel(period=5)
+    model.kick(10)
+    assert model.trace().expired == [(16, 1)], model.trace().expired
+    model.set_period(30, 0)  # disarm: expired and armed drop on the next cycle
+    model.kick(35)  # ignored while disabled
+    model.set_period(40, 8)
+    model.kick(50)
+    trace = model.trace()
+    assert trace.expired == [(16, 1), (31, 0), (59, 1)], trace.expired
+    assert trace.armed == [(11, 1), (31, 0), (51, 1)], trace.armed

@@ -182,3 +182,19 @@ class InputsModel:
             else:
                 pol = [(0, idle)] + [(c, (v >> bit) & 1) for c, v in sched]
         return condition_input(pin, idle_level=idle, active_low=pol, debounce=self.debounce)
+
+    def condition_group(self, group: str, pin: Sequence[tuple[int, int]]) -> Changes:
+        """Conditioned change list of a whole group (a mask over axes) from the change list
+        of the group's raw pin word (before its first entry every pin is at its idle level)."""
+        width = self.width(group)
+        per_bit = [
+            dict(self.condition(group, b, _compress([(c, (w >> b) & 1) for c, w in pin])))
+            for b in range(width)
+        ]
+        word, out = 0, []
+        for cycle in sorted({c for changes in per_bit for c in changes}):
+            for b in range(width):
+                if cycle in per_bit[b]:
+                    word = (word & ~(1 << b)) | (per_bit[b][cycle] << b)
+            out.append((cycle, word))
+        return _compress(out)
