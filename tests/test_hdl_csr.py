@@ -1,14 +1,16 @@
+# amaranth: UnusedElaboratable=no
 """The CSR bank in Amaranth's simulator: reset values and access semantics, through the CSR bus."""
 
 from __future__ import annotations
 
 import random
 
+import pytest
 from amaranth.sim import Simulator
 
 from hdl.csr import CSRBank
 from sim.model.regbank import RegBankModel, byte_mask
-from sw.regmap import REGMAP, Access
+from sw.regmap import REGMAP, Access, Field, Register, RegisterMap
 
 UNMAPPED = (0x068, 0x0FC, 0x14C, 0x17C, 0x2CC, 0x3FC)  # gaps and beyond the map
 
@@ -276,3 +278,50 @@ def test_external_w1c_reads_the_fabric_and_only_pulses_clears() -> None:
         assert model.read_word(addr) == (0b1001, True)
 
     run(tb, external_w1c=["FAULT"])
+
+
+def test_mixed_access_register_and_custom_map() -> None:
+    regmap = RegisterMap([
+        Register("MIX", 0x0, Access.RW, (
+            Field("mode", 0, 4, reset=3, doc="stored"),
+            Field("busy", 8, 1, access=Access.R, reset=1, doc="from the fabric"),
+            Field("go", 16, 1, access=Access.WS, doc="strobe"),
+            Field("err", 24, 2, access=Access.W1C, doc="sticky"),
+        )),
+        Register("RO", 0x8, Access.R, (Field("v", 0, 32, reset=0x1234),)),
+    ], axes=1)
+
+    async def tb(ctx, dut, bus: Bus) -> None:
+        data, ok = await bus.read(0x0)
+        assert ok and data == 0x103, f"MIX resets to 0x{data:x}, expected 0x103"
+        ctx.set(dut.mix.err_set, 0b10)
+        assert await bus.write(0x0, 0xFFFF_FF05)  # mode=5, go=1, clear err, busy ignored
+        got = (ctx.get(dut.mix.mode), ctx.get(dut.mix.go), ctx.get(dut.mix.stb))
+        assert got == (5, 1, 1), f"(mode, go, stb) = {got}"
+        ctx.set(dut.mix.err_set, 0)
+        ctx.set(dut.mix.busy, 0)
+        data, _ = await bus.read(0x0)
+        assert data == 0x0200_0005, f"MIX 0x{data:08x}: err set wins, busy 0, go reads 0"
+        assert not await bus.write(0x4, 1) and not await bus.write(0x8, 1)
+        assert await bus.read(0x8) == (0x1234, True)
+
+    dut = CSRBank(regmap)
+    assert dut.addr_width == 2
+    sim = Simulator(dut)
+    sim.add_clock(1e-8)
+
+    async def bench(ctx) -> None:
+        await tb(ctx, dut, Bus(ctx, dut))
+
+    sim.add_testbench(bench)
+    sim.run()
+
+
+def test_bank_arguments_are_validated() -> None:
+    with pytest.raises(ValueError, match=r"Address width must be an integer >= 8 for this map, "
+                                         r"not 4"):
+        CSRBank(REGMAP, addr_width=4)
+    with pytest.raises(ValueError, match="External W1C register must have W1C fields, not 'CTRL'"):
+        CSRBank(external_w1c=["CTRL"])
+    with pytest.raises(TypeError, match="Register map must be a RegisterMap"):
+        CSRBank({})  # type: ignore[arg-type]
