@@ -180,62 +180,47 @@ def build_trajectory(
 def _batch_bspline(q: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Batched default model by cubic Hermite unknowns (one dense solve per row, shared by axes).
 
-    Unknowns per row: the velocity at every break (n_br) and the positions at the two extra
-    breaks. Equations: v = 0 at both ends, a = 0 at both ends, acceleration continuity at every
-    interior break. Positions are C0 and velocity C1 by construction of the Hermite pieces.
+    Each piece is the cubic Hermite interpolant of the positions p and velocities v at its two
+    breaks, so position and velocity are continuous by construction. With v = 0 at both ends
+    the unknowns are the interior velocities and the positions at the two extra breaks; the
+    equations are acceleration continuity at every interior break and a = 0 at both ends.
+    With a_start = 6 dp/w² − (4 v0 + 2 v1)/w and a_end = −6 dp/w² + (2 v0 + 4 v1)/w per piece.
     """
-    pop, _n_seg = H.shape
-    n_ax = q.shape[1]
+    pop = H.shape[0]
     breaks, idx = bspline_breaks(H)
     w = np.diff(breaks, axis=1)  # (pop, n_pc)
     n_pc = w.shape[1]
     n_br = n_pc + 1
-    extra = np.setdiff1d(np.arange(n_br), idx)  # the two breaks with unknown position
-    n_unk = n_br + 2
-    # position at break b = known[b] + sum_e sel[b, e] * p_extra[e]
-    known = np.zeros((n_br, n_ax))
-    known[idx] = q
-    sel = np.zeros((n_br, 2))
-    sel[extra, (0, 1)] = 1.0
-    A = np.zeros((pop, n_unk, n_unk))
-    B = np.zeros((pop, n_unk, n_ax))
-    inv_w = 1.0 / w
-    inv_w2 = inv_w * inv_w
-
-    def accel_rows(piece: np.ndarray, at_end: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Acceleration at the start or end of each piece in ``piece`` as (coef rows, constant)."""
-        k = piece
-        rows = np.zeros((pop, k.size, n_unk))
-        sgn = -1.0 if at_end else 1.0
-        # a_start = 6 dp / w^2 - (4 v0 + 2 v1) / w ;  a_end = -6 dp / w^2 + (2 v0 + 4 v1) / w
-        c0, c1 = ((2.0, 4.0) if at_end else (-4.0, -2.0))
-        r = np.arange(k.size)
-        rows[:, r, k] += c0 * inv_w[:, k]
-        rows[:, r, k + 1] += c1 * inv_w[:, k]
-        dsel = sel[k + 1] - sel[k]  # (k, 2)
-        rows[:, :, n_br:] += sgn * 6.0 * inv_w2[:, k, None] * dsel[None]
-        const = sgn * 6.0 * inv_w2[:, k, None] * (known[k + 1] - known[k])[None]
-        return rows, const
-
-    interior = np.arange(1, n_br - 1)
-    end_rows, end_c = accel_rows(interior - 1, at_end=True)
-    start_rows, start_c = accel_rows(interior, at_end=False)
-    A[:, : n_br - 2] = end_rows - start_rows
-    B[:, : n_br - 2] = -(end_c - start_c)
-    r0, c0 = accel_rows(np.array([0]), at_end=False)
-    r1, c1 = accel_rows(np.array([n_pc - 1]), at_end=True)
-    A[:, n_br - 2] = r0[:, 0]
-    B[:, n_br - 2] = -c0[:, 0]
-    A[:, n_br - 1] = r1[:, 0]
-    B[:, n_br - 1] = -c1[:, 0]
-    A[:, n_br, 0] = 1.0
-    A[:, n_br + 1, n_br - 1] = 1.0
-    x = np.linalg.solve(A, B)  # (pop, n_unk, n_ax)
-    vel = x[:, :n_br]
-    pos = known[None] + np.einsum("be,pea->pba", sel, x[:, n_br:])
+    extra = np.setdiff1d(np.arange(n_br), idx)  # the two breaks whose position is unknown
+    iw = 1.0 / w
+    iw2 = iw * iw
+    # equation rows: acceleration continuity at interior breaks k, then a(0) = 0, a(T) = 0
+    V = np.zeros((pop, n_pc + 1, n_br))  # coefficients of the break velocities
+    G = np.zeros((pop, n_pc + 1, n_br))  # coefficients of the break positions
+    r = np.arange(n_pc - 1)
+    k = r + 1
+    V[:, r, k - 1] = 2.0 * iw[:, k - 1]
+    V[:, r, k] = 4.0 * (iw[:, k - 1] + iw[:, k])
+    V[:, r, k + 1] = 2.0 * iw[:, k]
+    G[:, r, k - 1] = 6.0 * iw2[:, k - 1]
+    G[:, r, k] = 6.0 * (iw2[:, k] - iw2[:, k - 1])
+    G[:, r, k + 1] = -6.0 * iw2[:, k]
+    s, e = n_pc - 1, n_pc
+    V[:, s, 0], V[:, s, 1] = -4.0 * iw[:, 0], -2.0 * iw[:, 0]
+    G[:, s, 0], G[:, s, 1] = -6.0 * iw2[:, 0], 6.0 * iw2[:, 0]
+    V[:, e, n_br - 2], V[:, e, n_br - 1] = 2.0 * iw[:, -1], 4.0 * iw[:, -1]
+    G[:, e, n_br - 2], G[:, e, n_br - 1] = 6.0 * iw2[:, -1], -6.0 * iw2[:, -1]
+    A = np.concatenate([V[:, :, 1:-1], G[:, :, extra]], axis=2)  # v_0 = v_end = 0 eliminated
+    B = -(G[:, :, idx] @ q)
+    x = np.linalg.solve(A, B)  # (pop, n_pc + 1, n_ax)
+    vel = np.zeros((pop, n_br, q.shape[1]))
+    vel[:, 1:-1] = x[:, : n_br - 2]
+    pos = np.empty((pop, n_br, q.shape[1]))
+    pos[:, idx] = q
+    pos[:, extra] = x[:, n_br - 2 :]
     dp = pos[:, 1:] - pos[:, :-1]
     v0, v1 = vel[:, :-1], vel[:, 1:]
-    wi = inv_w[:, :, None]
+    wi = iw[:, :, None]
     coeffs = np.stack(
         [
             -2.0 * dp * wi**3 + (v0 + v1) * wi**2,

@@ -6,7 +6,8 @@ quantity, so SLSQP sees which piece binds) and ``h_i ≥ max_axes |Δq_i| / vmax
 segment is shorter). Gradients are forward differences evaluated as one batched call of
 :meth:`PlanProblem.piece_ratios` per iterate.
 
-The best SLSQP result is then polished with Nelder–Mead on the exact scaled objective
+Every start is screened with a short SLSQP run, the best is refined with a long one, and the
+result is then polished with Nelder–Mead on the exact scaled objective
 ``feasible_total(h) = c(h) · Σh``, which is scale invariant and always feasible after scaling, so
 the polish can only improve a feasible total. Starts: the distance-proportional baseline shape,
 the centre of the search box, and ``n_random`` random points of the box (seeded).
@@ -24,25 +25,38 @@ __all__ = ["plan_optimal"]
 
 N_RANDOM_STARTS = 2
 """Random starts beside the two deterministic ones."""
+SCREEN_ITER = 30
+"""SLSQP iterations for screening each start (the best start is then refined)."""
 _FD_STEP = 1e-7  # relative forward-difference step; ratios are smooth on that scale
 
 
 def _slsqp(problem: PlanProblem, x0: np.ndarray, low: np.ndarray, maxiter: int) -> np.ndarray:
     """One SLSQP run from ``x0``; returns its (possibly slightly infeasible) end point."""
-    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+    # Values are needed at every line-search point, Jacobians only at iterates: evaluate them
+    # separately (one row vs. one row per segment) and keep the last of each.
+    last_g: dict[bytes, np.ndarray] = {}
+    last_j: dict[bytes, np.ndarray] = {}
 
-    def values_and_jac(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def ratios(rows: np.ndarray) -> np.ndarray:
+        r = problem.piece_ratios(rows).reshape(rows.shape[0], -1)
+        return np.where(np.isfinite(r), r, 1e6)
+
+    def values(x: np.ndarray) -> np.ndarray:
         key = x.tobytes()
-        if key not in cache:
+        if key not in last_g:
+            last_g.clear()
+            last_g[key] = 1.0 - ratios(x[None])[0]
+        return last_g[key]
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        key = x.tobytes()
+        if key not in last_j:
+            g0 = values(x)
             steps = _FD_STEP * np.maximum(np.abs(x), 1e-3)
-            rows = np.vstack([x, x + np.diag(steps)])
-            r = problem.piece_ratios(rows).reshape(rows.shape[0], -1)
-            r = np.where(np.isfinite(r), r, 1e6)
-            g0 = 1.0 - r[0]
-            jac = -(r[1:] - r[0]).T / steps  # (n_constraints, n_seg)
-            cache.clear()
-            cache[key] = (g0, jac)
-        return cache[key]
+            g1 = 1.0 - ratios(x + np.diag(steps))
+            last_j.clear()
+            last_j[key] = ((g1 - g0) / steps[:, None]).T  # (n_constraints, n_seg)
+        return last_j[key]
 
     res = minimize(
         lambda x: float(np.sum(x)),
@@ -51,8 +65,7 @@ def _slsqp(problem: PlanProblem, x0: np.ndarray, low: np.ndarray, maxiter: int) 
         method="SLSQP",
         bounds=[(lo, None) for lo in low],
         constraints=[
-            {"type": "ineq", "fun": lambda x: values_and_jac(x)[0],
-             "jac": lambda x: values_and_jac(x)[1]}
+            {"type": "ineq", "fun": values, "jac": jacobian}
         ],
         options={"maxiter": maxiter, "ftol": 1e-12},
     )
@@ -66,7 +79,7 @@ def plan_optimal(
     budget: int = 20_000,
     progress: Progress | None = None,
     n_random: int = N_RANDOM_STARTS,
-    maxiter: int = 100,
+    maxiter: int = 300,
 ) -> PlannerOutput:
     """Deterministic minimum-time durations for ``problem`` (see the module docstring).
 
@@ -82,7 +95,7 @@ def plan_optimal(
     n_random : int
         Random starts beside the baseline shape and the box centre.
     maxiter : int
-        SLSQP iterations per start.
+        SLSQP iterations when refining the best screened start.
 
     Returns
     -------
@@ -98,12 +111,13 @@ def plan_optimal(
     history: list[tuple[float, float]] = []
     best_h: np.ndarray | None = None
     best_t = np.inf
-    total = len(starts) + 1
+    total = len(starts) + 2
     used_at_start = problem.evaluations
     try:
+        # screen every start with a short SLSQP run, then refine the best one
         for k, x0 in enumerate(starts):
             x0 = x0 * problem.scale(x0[None])[0]
-            x = _slsqp(problem, np.maximum(x0, low), low, maxiter)
+            x = _slsqp(problem, np.maximum(x0, low), low, SCREEN_ITER)
             t = float(problem.feasible_total(x[None])[0])
             if t < best_t:
                 best_t, best_h = t, x
@@ -111,13 +125,18 @@ def plan_optimal(
             if progress is not None:
                 progress.update(k + 1, total)
         assert best_h is not None
+        x = _slsqp(problem, best_h, low, maxiter)
+        t = float(problem.feasible_total(x[None])[0])
+        if t < best_t:
+            best_t, best_h = t, x
+        history.append((best_t, t))
 
         def objective(x: np.ndarray) -> float:
             return float(problem.feasible_total(np.abs(x)[None])[0])
 
         res = minimize(
             objective, best_h, method="Nelder-Mead",
-            options={"maxfev": 800, "xatol": 1e-10, "fatol": 1e-10, "adaptive": True},
+            options={"maxfev": 400, "xatol": 1e-10, "fatol": 1e-10, "adaptive": True},
         )
         if res.fun < best_t:
             best_t, best_h = float(res.fun), np.abs(res.x)
