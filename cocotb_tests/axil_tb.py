@@ -301,6 +301,33 @@ async def back_to_back_throughput(dut: Any) -> None:
 
 
 @cocotb.test()
+async def concurrent_reads_and_writes(dut: Any) -> None:
+    """Read and write streams at once share the CSR bus: both progress, reads see the writes
+    in order (never a value older than one already seen)."""
+    tb = TB(dut)
+    await tb.reset()
+    n = 128
+    addr = REGMAP.by_name("WDT_PERIOD").offset
+    t0 = get_sim_time("ns")
+    writes = [tb.axi.init_write(addr, (i + 1).to_bytes(4, "little")) for i in range(n)]
+    reads = [tb.axi.init_read(addr, 4) for _ in range(n)]
+    for e in writes + reads:
+        await with_timeout(e.wait(), 20, "us")
+    cycles = (get_sim_time("ns") - t0) / CLK_NS
+    seen = [int.from_bytes(e.data.data, "little") for e in reads]
+    assert all(e.data.resp == 0 for e in writes) and all(e.data.resp == 0 for e in reads)
+    assert all(a <= b for a, b in pairwise(seen)), f"a read went back in time: {seen}"
+    assert 0 < seen[0] and seen[-1] <= n, seen
+    assert (await tb.read(addr))[0] == n
+    figures = {"writes": n, "reads": n, "cycles": cycles,
+               "cycles_per_transaction": cycles / (2 * n), "first_read": seen[0],
+               "last_read": seen[-1]}
+    save("concurrent", figures)
+    dut._log.info("concurrent: %s", figures)
+    assert cycles / (2 * n) < 1.1, f"shared CSR bus below one transaction per cycle: {figures}"
+
+
+@cocotb.test()
 async def random_fuzz_against_model(dut: Any) -> None:
     tb = TB(dut)
     await tb.reset()
