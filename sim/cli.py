@@ -57,6 +57,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (JobError, CommandError, UnknownMethod) as exc:
         print(f"packmotion {args.command}: error: {exc}", file=sys.stderr)
         return USAGE_ERROR
+    except BrokenPipeError:  # e.g. `packmotion plan | head`: the reader left, nothing to say
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

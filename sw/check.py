@@ -23,6 +23,7 @@ import numpy as np
 from sw.trajectory import PiecewiseCubic
 
 __all__ = [
+    "JUMP_TOL",
     "RATIO_TOL",
     "WAYPOINT_TOL",
     "CheckReport",
@@ -38,7 +39,12 @@ __all__ = [
 RATIO_TOL = 1e-6
 """Relative slack allowed on a limit ratio (floating-point noise of the scaling itself)."""
 WAYPOINT_TOL = 1e-9
-"""Allowed waypoint miss [axis unit]."""
+"""Allowed waypoint miss [axis unit], and allowed position jump at a break."""
+JUMP_TOL = 1e-6
+"""Allowed velocity / acceleration jump at a break, relative to vmax / amax.
+
+A velocity jump means unbounded acceleration and an acceleration jump unbounded jerk, so a
+trajectory with either is infeasible whatever its per-piece maxima (the paper-literal model)."""
 
 
 def piece_maxima(coeffs: np.ndarray, widths: np.ndarray) -> np.ndarray:
@@ -165,12 +171,19 @@ class CheckReport:
     waypoint_error : float
         Largest waypoint miss [axis unit].
     max_jump : ndarray, shape (3,)
-        Largest jump of position, velocity, acceleration at any interior break.
+        Largest jump of position [unit], velocity / vmax and acceleration / amax at any
+        interior break, over all axes.
     """
 
     ratios: np.ndarray
     waypoint_error: float
     max_jump: np.ndarray
+
+    @property
+    def continuous(self) -> bool:
+        """C2 at every break: position within WAYPOINT_TOL, v and a within JUMP_TOL."""
+        j = self.max_jump
+        return bool(j[0] <= WAYPOINT_TOL and j[1] <= JUMP_TOL and j[2] <= JUMP_TOL)
 
     @property
     def max_ratio(self) -> dict[str, float]:
@@ -180,8 +193,12 @@ class CheckReport:
 
     @property
     def feasible(self) -> bool:
-        """Limits held within :data:`RATIO_TOL`, waypoints hit within :data:`WAYPOINT_TOL`."""
-        return bool(np.all(self.ratios <= 1.0 + RATIO_TOL) and self.waypoint_error <= WAYPOINT_TOL)
+        """Limits held (:data:`RATIO_TOL`), waypoints hit (:data:`WAYPOINT_TOL`), C2 continuous."""
+        return bool(
+            np.all(self.ratios <= 1.0 + RATIO_TOL)
+            and self.waypoint_error <= WAYPOINT_TOL
+            and self.continuous
+        )
 
 
 def check_trajectory(
@@ -192,8 +209,13 @@ def check_trajectory(
     jmax: np.ndarray,
 ) -> CheckReport:
     """Exact check of ``traj`` against the limits and the waypoints (see :class:`CheckReport`)."""
-    jumps = continuity_jumps(traj)
-    max_jump = jumps.max(axis=(0, 1)) if jumps.size else np.zeros(3)
+    jumps = continuity_jumps(traj)  # (n_breaks, n_axes, 3)
+    if jumps.size:
+        scale = np.stack([np.ones_like(np.asarray(vmax, float)), np.asarray(vmax, float),
+                          np.asarray(amax, float)], axis=-1)
+        max_jump = (jumps / scale).max(axis=(0, 1))
+    else:
+        max_jump = np.zeros(3)
     return CheckReport(
         ratios=limit_ratios(traj, vmax, amax, jmax),
         waypoint_error=waypoint_error(traj, waypoints),

@@ -110,6 +110,9 @@ def test_continuity_and_waypoint_checks_detect_faults() -> None:
     bad = PiecewiseCubic(traj.breaks, c, traj.knot_times)
     j = continuity_jumps(bad)
     assert j[2, 1, 1] > 0.49 and j[2, 1, 0] < 1e-9, j[2, 1]
+    rep_jump = check_trajectory(bad, WAYPOINTS_DEG, VMAX * 100, AMAX * 100, JMAX * 100)
+    assert not rep_jump.continuous and not rep_jump.feasible, rep_jump.max_jump
+    assert rep_jump.max_jump[1] == pytest.approx(0.5 / (VMAX[1] * 100), rel=1e-6)
     moved = WAYPOINTS_DEG.copy()
     moved[4, 2] += 1e-6
     assert waypoint_error(traj, moved) == pytest.approx(1e-6, rel=1e-3)

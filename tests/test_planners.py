@@ -113,6 +113,15 @@ def test_feasible_durations_scales_any_shape() -> None:
     assert rep.feasible and rep.ratios.max() >= 1 - 1e-9, rep.ratios
 
 
+def test_paper_literal_plans_are_flagged_discontinuous() -> None:
+    problem = PlanProblem(WAYPOINTS_DEG, VMAX, AMAX, JMAX, model="paper-literal")
+    r = plan_problem(problem, "optimal", show_progress=False)
+    assert r.ratios.max() <= 1 + 1e-6  # per-piece limits hold ...
+    assert not r.continuous and not r.feasible, r.notes  # ... but v and a jump at the joins
+    b = plan_problem(_paper_problem(), "optimal", show_progress=False)
+    assert b.continuous and b.feasible
+
+
 def test_registry() -> None:
     assert set(PLANNERS) == {"baseline", "ga", "paper-ga", "ga+", "optimal", "jerk-optimal"}
     assert available("baseline") and available("optimal")

@@ -79,12 +79,13 @@ def run(args: argparse.Namespace) -> int:
         }))
         return 0
     print(f"job {job.name} ({job.source}): method {method}, mode {mode}, model {model}")
-    print(f"{'axes':<10} {'total_s':>10} {'bound_s':>9} {'feasible':>8} {'v':>7} {'a':>7} "
-          f"{'j':>7} {'evals':>7} {'wall_s':>7}")
+    print(f"{'axes':<10} {'total_s':>10} {'bound_s':>9} {'feasible':>8} {'C2':>3} {'v':>7} "
+          f"{'a':>7} {'j':>7} {'evals':>7} {'wall_s':>7}")
     for r in results:
         m = r.max_ratio
         print(f"{','.join(r.axes):<10} {r.total_s:10.4f} {r.lower_bound_s:9.4f} "
-              f"{'yes' if r.feasible else 'NO':>8} {m['v']:7.4f} {m['a']:7.4f} {m['j']:7.4f} "
+              f"{'yes' if r.feasible else 'NO':>8} {'yes' if r.continuous else 'NO':>3} "
+              f"{m['v']:7.4f} {m['a']:7.4f} {m['j']:7.4f} "
               f"{r.evaluations:7d} {r.wall_s:7.3f}")
         print(f"{'':<10} segments [s]: " + " ".join(f"{h:.4f}" for h in r.segment_s))
     if args.out is not None:

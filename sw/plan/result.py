@@ -29,7 +29,9 @@ class PlanResult:
     ratios : ndarray, shape (n_axes, 3)
         max|v|/vmax, max|a|/amax, max|j|/jmax per axis, by the exact checker.
     feasible : bool
-        All ratios ≤ 1 + 1e-6 and all waypoints hit within 1e-9.
+        All ratios ≤ 1 + 1e-6, all waypoints hit within 1e-9, no v / a jump at any break.
+    continuous : bool
+        No position / velocity / acceleration jump at any break (false for paper-literal).
     waypoint_error : float
         Largest waypoint miss [axis unit].
     lower_bound_s : float
@@ -56,6 +58,7 @@ class PlanResult:
     total_s: float
     ratios: np.ndarray
     feasible: bool
+    continuous: bool
     waypoint_error: float
     lower_bound_s: float
     bounds_s: dict[str, float]
@@ -78,6 +81,7 @@ class PlanResult:
             "segment_s": [float(h) for h in self.segment_s],
             "total_s": float(self.total_s),
             "feasible": bool(self.feasible),
+            "continuous": bool(self.continuous),
             "max_ratio": self.max_ratio,
             "lower_bound_s": float(self.lower_bound_s),
             "bounds_s": {k: float(v) for k, v in self.bounds_s.items()},

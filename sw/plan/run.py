@@ -150,6 +150,7 @@ def plan_problem(
     return PlanResult(
         method=method, mode=mode, model=problem.model, axes=list(problem.axis_names),
         segment_s=h, total_s=total, ratios=rep.ratios, feasible=rep.feasible,
+        continuous=rep.continuous,
         waypoint_error=rep.waypoint_error, lower_bound_s=best, bounds_s=bounds,
         evaluations=int(evaluations), wall_s=wall, trajectory=traj, history=list(history),
         notes=notes,
