@@ -5,7 +5,16 @@ but ``jerk-optimal``) have the signature
 
     plan_xxx(problem: PlanProblem, *, seed: int, budget: int, progress=None) -> PlannerOutput
 
-(see :mod:`sw.plan.problem`). Modules are imported only when their method is used, so a method
+(see :mod:`sw.plan.problem`). ``jerk-optimal`` builds its own trajectory; it is called as
+
+    plan_jerk_optimal(problem, *, kinds, seed, budget, progress=None[, tick_hz=...])
+
+(``kinds``: ``"stop"`` / ``"via"`` per waypoint; ``tick_hz`` only passed when asked for) and
+returns a :class:`~sw.trajectory.PiecewiseCubic` whose ``knot_times`` are the waypoint times,
+or an object with ``.trajectory`` (and optionally ``.evaluations``, ``.history``, ``.notes``).
+:func:`sw.plan.run.plan_problem` checks either kind exactly and bounds it the same way.
+
+Modules are imported only when their method is used, so a method
 whose module does not exist yet is reported as unavailable instead of breaking the others.
 """
 

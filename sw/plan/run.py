@@ -120,7 +120,8 @@ def plan_problem(
     t0 = time.perf_counter()
     try:
         if method == "jerk-optimal":
-            out = planner(problem, kinds=kinds, seed=seed, budget=budget, progress=bar)
+            extra = {} if tick_hz is None else {"tick_hz": tick_hz}
+            out = planner(problem, kinds=kinds, seed=seed, budget=budget, progress=bar, **extra)
         else:
             out = planner(problem, seed=seed, budget=budget, progress=bar)
     finally:
@@ -129,6 +130,7 @@ def plan_problem(
     notes: dict = {}
     history: list[tuple[float, float]] = []
     evaluations = problem.evaluations
+    model = problem.model
     if isinstance(out, PlannerOutput):
         h = feasible_durations(problem, out.durations)
         if tick_hz is not None:
@@ -138,6 +140,8 @@ def plan_problem(
     else:  # a planner that builds its own trajectory (jerk-optimal)
         traj = out if isinstance(out, PiecewiseCubic) else out.trajectory
         h = np.diff(traj.knot_times)
+        model = "piecewise-jerk"
+        history = list(getattr(out, "history", []) or [])
         notes = dict(getattr(out, "notes", {}) or {})
         evaluations = int(getattr(out, "evaluations", evaluations) or 0)
     rep = check_trajectory(traj, problem.waypoints, problem.vmax, problem.amax, problem.jmax)
@@ -148,7 +152,7 @@ def plan_problem(
     total = float(np.sum(h))
     assert_not_below(total, best, f"{method} {mode} {','.join(problem.axis_names)}")
     return PlanResult(
-        method=method, mode=mode, model=problem.model, axes=list(problem.axis_names),
+        method=method, mode=mode, model=model, axes=list(problem.axis_names),
         segment_s=h, total_s=total, ratios=rep.ratios, feasible=rep.feasible,
         continuous=rep.continuous,
         waypoint_error=rep.waypoint_error, lower_bound_s=best, bounds_s=bounds,
