@@ -127,3 +127,36 @@ def test_registry() -> None:
     assert available("baseline") and available("optimal")
     with pytest.raises(UnknownMethod, match="not 'annealing'"):
         get_planner("annealing")
+
+
+def test_progress_bar_silent_for_short_runs_then_draws() -> None:
+    import io
+
+    from sw.progress import ProgressBar
+
+    quiet = io.StringIO()
+    bar = ProgressBar("short", stream=quiet, delay_s=60.0)
+    bar.update(5, 10)
+    bar.close()
+    assert quiet.getvalue() == ""
+    loud = io.StringIO()
+    bar = ProgressBar("long", stream=loud, delay_s=0.0)
+    bar.update(5, 10)
+    bar.close()
+    text = loud.getvalue()
+    assert text.startswith("\rlong [") and "50%" in text and text.endswith("\n"), repr(text)
+
+
+@pytest.mark.slow
+def test_bench_plan_one_seed(tmp_path) -> None:
+    import json
+
+    from bench.plan import run
+
+    data = run(tmp_path, seeds=(1,))
+    saved = json.loads((tmp_path / "plan.json").read_text())
+    rows = {(r["method"], r["case"]): r for r in saved["rows"]}
+    assert rows[("optimal", "sync")]["mean_s"] <= 1.0005 * T_STAR_SYNC
+    assert all(r["feasible"] == r["runs"] for r in saved["rows"]), saved["rows"]
+    assert all(r["mean_s"] >= r["lower_bound_s"] for r in saved["rows"])
+    assert data["rows"] == saved["rows"]
