@@ -44,14 +44,17 @@ __all__ = [
     "ACC_FRAC",
     "D1",
     "D2",
+    "D2_ACC",
     "D3",
     "HEADER_BITS",
     "JERK",
     "N_MAX",
     "N_MAX_LOG2",
     "P0",
+    "POSITION",
     "STEP_TIMING",
     "VELOCITY",
+    "VEL_ACC",
     "VMAX",
     "FixedFormat",
     "error_bound_steps",
@@ -146,7 +149,14 @@ P0 = FixedFormat("p0", 36, 4, True, "steps")
 D1 = FixedFormat("d1", 32, 22, True, "steps/tick")
 D2 = FixedFormat("d2", 32, 28, True, "steps/tick^2")
 D3 = FixedFormat("d3", 24, 34, True, "steps/tick^3")
-#: Jog target velocity and the current-velocity status use the d1 scale.
+#: The interpolator's internal velocity register (the DDS increment per clock, with
+#: ``tick_log2`` implied extra fraction bits): d1 scale shifted to ACC_FRAC, 2 bits headroom.
+VEL_ACC = FixedFormat("velocity (internal)", 46, ACC_FRAC, True, "steps/tick")
+#: Internal d2 accumulator: d2 shifted to ACC_FRAC plus 2 bits headroom.
+D2_ACC = FixedFormat("d2 (internal)", 40, ACC_FRAC, True, "steps/tick^2")
+#: Position counters and the integer part of the DDS accumulator (wrap around).
+POSITION = FixedFormat("position", 32, 0, True, "steps")
+#: Jog target velocity uses the d1 scale.
 VELOCITY = FixedFormat("velocity", 32, 22, True, "steps/tick")
 #: Per-axis maximum |increment| accepted (records and jog targets).
 VMAX = FixedFormat("vmax", 32, 22, False, "steps/tick")

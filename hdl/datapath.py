@@ -1,0 +1,352 @@
+"""The motion datapath: segment FIFO → per-axis interpolator/DDS (or ramp) → step generators,
+on one shared tick. This is the block the top-level ``MotionCore`` instantiates.
+
+Cycle rules (the golden model ``sim.model.datapath`` implements exactly these)
+-------------------------------------------------------------------------------
+- ``tick`` is high in every cycle ``c`` with ``c % 2**tick_log2 == 2**tick_log2 - 1`` (cycle 0
+  is the first after reset). Strobes and levels are sampled in the cycle they are high.
+- ``kill`` (level) or ``abort`` (strobe) in cycle ``c``: no step rises after ``c`` (pulses
+  already high complete), every axis is rebased on its emitted position (velocity 0, pending
+  steps discarded), the FIFO is flushed, the state becomes Idle. Words written in ``c`` drop.
+- Idle: ``start`` (without stop/stop_request) → Armed. ``jog_start[i]`` → Jog with
+  ``target[i] = jog_vel[i]``.
+- Armed: at a tick with a record in the shadow, the record loads (→ Run).
+- Run, at a tick: inside a record the forward differences advance; at a record's last tick
+  ``records_done`` increments and the next record loads if present; else a ``last`` record
+  ends the program normally (velocity 0, → Idle); else the FIFO ran dry while moving:
+  ``underrun`` rises and a controlled stop starts from the current velocity (→ Stop).
+- vmax (``bad_value``): checked at every Run/Armed tick on the increment about to take effect
+  (``|vel + d2|`` when advancing, ``|d1|`` when loading); on any axis beyond its ``vmax`` the
+  new increment is not applied and a controlled stop starts from the current, legal velocity.
+  A jog target beyond ``vmax`` is refused at ``jog_start`` (the axis keeps its old target).
+  A step timing value of 0 also raises ``bad_value`` (it acts as 1).
+- Jog, at a tick: each axis ramps toward its target (jog accel, jerk); when every axis is at
+  velocity 0 with target 0 → Idle. ``jog_stop[i]`` sets the target to 0.
+- ``stop`` / ``stop_request`` in Armed → Idle (flush); in Run or Jog → Stop: at each tick
+  every axis ramps to 0 at its ``stop_decel`` (trapezoid); when all are 0 → Idle + flush.
+- End of program vs underrun: the ``last`` flag of the record header.
+
+Velocities, accelerations and jerks at the ports use the formats of :mod:`sw.formats`
+(``VELOCITY``/``VMAX`` = d1 scale, ``ACCEL`` = d2 scale, ``JERK`` = d3 scale); ``vel`` outputs
+the internal ``VEL_ACC`` scale.
+"""
+
+from __future__ import annotations
+
+from amaranth import Module, Mux, Signal, signed
+from amaranth.lib import wiring
+from amaranth.lib.wiring import In, Out
+
+from sw.formats import (
+    ACC_FRAC,
+    ACCEL,
+    D1,
+    JERK,
+    N_MAX_LOG2,
+    POSITION,
+    STEP_TIMING,
+    VEL_ACC,
+    VELOCITY,
+    VMAX,
+    min_tick_log2,
+)
+
+from .interpolator import AxisInterpolator
+from .ramp import AxisRamp
+from .segment_fifo import SegmentFifo
+from .stepgen import StepGen
+
+__all__ = ["FLAG_BAD_VALUE", "FLAG_OVERFLOW", "FLAG_TIMING_WAIT", "FLAG_UNDERRUN",
+           "MotionDatapath", "State"]
+
+FLAG_UNDERRUN, FLAG_OVERFLOW, FLAG_TIMING_WAIT, FLAG_BAD_VALUE = 0, 1, 2, 3
+
+
+class State:
+    """Datapath state encoding (``state`` output)."""
+
+    IDLE, ARMED, RUN, JOG, STOP = range(5)
+
+
+class MotionDatapath(wiring.Component):
+    """FIFO, interpolators, ramps and step generators for ``axes`` axes on one tick.
+
+    Parameters
+    ----------
+    axes : int
+        Number of axes (default 4).
+    tick_log2 : int
+        Tick = ``2**tick_log2`` cycles; at least :func:`sw.formats.min_tick_log2` (5 for 4 axes).
+    fifo_depth : int
+        FIFO capacity [records].
+
+    Members
+    -------
+    word_data : In(32)
+        Segment record word (layout in :mod:`sw.segments`).
+    word_stb : In(1)
+        Push ``word_data`` this cycle.
+    start, stop, abort : In(1)
+        Strobes: begin executing queued records; controlled stop; immediate stop + flush.
+    kill : In(1)
+        Level (interlocks): no new step rise after this cycle, then as ``abort``.
+    stop_request : In(1)
+        Level (interlocks): controlled stop; blocks ``start`` and jogs while high.
+    clear_flags : In(4)
+        Strobe mask clearing sticky flags (bit order as ``flags``).
+    jog_start, jog_stop : In(axes)
+        Per-axis strobes.
+    jog_vel : In(signed(32)).array(axes)
+        Jog target velocity, format ``VELOCITY`` [steps/tick].
+    jog_accel, stop_decel : In(32).array(axes)
+        Format ``ACCEL`` [steps/tick²], 0 = no limit.
+    jog_jerk : In(32).array(axes)
+        Format ``JERK`` [steps/tick³], 0 = trapezoid.
+    vmax : In(32).array(axes)
+        Format ``VMAX``: largest |increment| accepted [steps/tick].
+    step_len, step_space, dir_setup, dir_hold : In(16).array(axes)
+        Step timing [clock cycles].
+    inhibit_pos, inhibit_neg : In(axes)
+        Levels (limit switches): no step toward that side.
+    step, dir : Out(axes)
+        Pins.
+    pos : Out(signed(32)).array(axes)
+        Emitted step positions [steps].
+    vel : Out(signed(46)).array(axes)
+        Current per-tick increments, format ``VEL_ACC``.
+    state : Out(3)
+        :class:`State`.
+    idle, running, ramping, stopping : Out(1)
+        Idle; Armed or Run; Jog; Stop.
+    fifo_level : Out(range(fifo_depth + 1))
+        Queued records.
+    fifo_empty, fifo_full : Out(1)
+        FIFO status.
+    flags : Out(4)
+        Sticky: underrun, overflow, timing_wait, bad_value.
+    records_done : Out(32)
+        Records completed since reset.
+    tick : Out(1)
+        The shared tick enable.
+    """
+
+    def __init__(self, axes: int = 4, tick_log2: int = 10, fifo_depth: int = 256) -> None:
+        if not isinstance(tick_log2, int) or not min_tick_log2(axes) <= tick_log2 <= 16:
+            raise ValueError(
+                f"tick_log2 must be an integer in {min_tick_log2(axes)}..16 for {axes} axes, "
+                f"not {tick_log2!r}"
+            )
+        self.axes, self.tick_log2, self.fifo_depth = axes, tick_log2, fifo_depth
+        tw = STEP_TIMING.width
+        super().__init__({
+            "word_data": In(32), "word_stb": In(1),
+            "start": In(1), "stop": In(1), "abort": In(1), "kill": In(1),
+            "stop_request": In(1), "clear_flags": In(4),
+            "jog_start": In(axes), "jog_stop": In(axes),
+            "jog_vel": In(signed(VELOCITY.width)).array(axes),
+            "jog_accel": In(ACCEL.width).array(axes),
+            "jog_jerk": In(JERK.width).array(axes),
+            "stop_decel": In(ACCEL.width).array(axes),
+            "vmax": In(VMAX.width).array(axes),
+            "step_len": In(tw).array(axes), "step_space": In(tw).array(axes),
+            "dir_setup": In(tw).array(axes), "dir_hold": In(tw).array(axes),
+            "inhibit_pos": In(axes), "inhibit_neg": In(axes),
+            "step": Out(axes), "dir": Out(axes),
+            "pos": Out(signed(POSITION.width)).array(axes),
+            "vel": Out(signed(VEL_ACC.width)).array(axes),
+            "state": Out(3),
+            "idle": Out(1), "running": Out(1), "ramping": Out(1), "stopping": Out(1),
+            "fifo_level": Out(range(fifo_depth + 1)),
+            "fifo_empty": Out(1), "fifo_full": Out(1),
+            "flags": Out(4),
+            "records_done": Out(32),
+            "tick": Out(1),
+        })
+
+    def elaborate(self, platform) -> Module:
+        m = Module()
+        n = self.axes
+        m.submodules.fifo = fifo = SegmentFifo(n, self.fifo_depth)
+        ip = [AxisInterpolator(self.tick_log2) for _ in range(n)]
+        rp = [AxisRamp() for _ in range(n)]
+        sg = [StepGen() for _ in range(n)]
+        for i in range(n):
+            m.submodules[f"interp{i}"] = ip[i]
+            m.submodules[f"ramp{i}"] = rp[i]
+            m.submodules[f"stepgen{i}"] = sg[i]
+
+        tick_cnt = Signal(self.tick_log2)
+        state = Signal(3)
+        remaining = Signal(N_MAX_LOG2 + 1)
+        last = Signal()
+        target = [Signal(signed(VEL_ACC.width), name=f"target{i}") for i in range(n)]
+        flags = Signal(4)
+        set_flags = Signal(4)
+        m.d.sync += tick_cnt.eq(tick_cnt + 1)
+        tick = Signal()
+        m.d.comb += tick.eq(tick_cnt == (1 << self.tick_log2) - 1)
+
+        blk = Signal()
+        stop_any = Signal()
+        m.d.comb += [blk.eq(self.abort | self.kill), stop_any.eq(self.stop | self.stop_request)]
+
+        # FIFO, status
+        m.d.comb += [
+            fifo.w_data.eq(self.word_data), fifo.w_stb.eq(self.word_stb),
+            self.fifo_level.eq(fifo.level), self.fifo_empty.eq(fifo.empty),
+            self.fifo_full.eq(fifo.full), self.tick.eq(tick), self.state.eq(state),
+            self.idle.eq(state == State.IDLE),
+            self.running.eq((state == State.RUN) | (state == State.ARMED)),
+            self.ramping.eq(state == State.JOG), self.stopping.eq(state == State.STOP),
+            self.flags.eq(flags),
+        ]
+
+        # per-axis wiring and vmax checks
+        sh_v = ACC_FRAC - VELOCITY.frac
+        bad_adv = Signal(n)
+        bad_load = Signal(n)
+        bad_jog = Signal(n)
+        zero_timing = Signal(n)
+        all_zero = Signal()
+        targets_zero = Signal()
+        vel_next_zero = Signal()
+        for i in range(n):
+            vmax_int = Signal(VMAX.width + sh_v, name=f"vmax_int{i}")
+            m.d.comb += vmax_int.eq(self.vmax[i] << sh_v)
+            vn = ip[i].vel_next
+            d1_int = fifo.rec_d1[i] << (ACC_FRAC - D1.frac)
+            jv = self.jog_vel[i] << sh_v
+            m.d.comb += [
+                bad_adv[i].eq(Mux(vn < 0, -vn, vn) > vmax_int),
+                bad_load[i].eq(Mux(d1_int < 0, -d1_int, d1_int) > vmax_int),
+                bad_jog[i].eq(Mux(jv < 0, -jv, jv) > vmax_int),
+                zero_timing[i].eq((self.step_len[i] == 0) | (self.step_space[i] == 0)
+                                  | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
+                ip[i].p0.eq(fifo.rec_p0[i]), ip[i].d1.eq(fifo.rec_d1[i]),
+                ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i]),
+                ip[i].rebase_pos.eq(sg[i].pos),
+                ip[i].vel_in.eq(rp[i].vel_next),
+                rp[i].vel.eq(ip[i].vel),
+                rp[i].step.eq(tick & ((state == State.JOG) | (state == State.STOP))),
+                sg[i].cmd.eq(ip[i].cmd), sg[i].block.eq(blk),
+                sg[i].step_len.eq(self.step_len[i]), sg[i].step_space.eq(self.step_space[i]),
+                sg[i].dir_setup.eq(self.dir_setup[i]), sg[i].dir_hold.eq(self.dir_hold[i]),
+                sg[i].inhibit_pos.eq(self.inhibit_pos[i]),
+                sg[i].inhibit_neg.eq(self.inhibit_neg[i]),
+                self.step[i].eq(sg[i].step), self.dir[i].eq(sg[i].dir),
+                self.pos[i].eq(sg[i].pos), self.vel[i].eq(ip[i].vel),
+            ]
+            with m.If(state == State.STOP):
+                m.d.comb += [rp[i].target.eq(0), rp[i].accel.eq(self.stop_decel[i] << 6),
+                             rp[i].jerk.eq(0)]
+            with m.Else():
+                m.d.comb += [rp[i].target.eq(target[i]), rp[i].accel.eq(self.jog_accel[i] << 6),
+                             rp[i].jerk.eq(self.jog_jerk[i])]
+        m.d.comb += [
+            all_zero.eq(0 == sum(ip[i].vel != 0 for i in range(n))),
+            vel_next_zero.eq(0 == sum(rp[i].vel_next != 0 for i in range(n))),
+            targets_zero.eq(0 == sum(target[i] != 0 for i in range(n))),
+        ]
+        assert ACCEL.frac + 6 == ACC_FRAC and JERK.frac == ACC_FRAC
+
+        def load_all():
+            m.d.comb += [fifo.take.eq(1)] + [ip[i].load.eq(1) for i in range(n)]
+            m.d.sync += [remaining.eq(fifo.rec_n_minus1 + 1), last.eq(fifo.rec_last)]
+
+        def ramp_all():
+            m.d.comb += [ip[i].set_vel.eq(1) for i in range(n)]
+
+        def enter_stop():
+            m.d.sync += state.eq(State.STOP)
+            m.d.comb += [rp[i].clear.eq(1) for i in range(n)]
+
+        m.d.comb += set_flags[FLAG_OVERFLOW].eq(fifo.refused)
+        m.d.comb += set_flags[FLAG_TIMING_WAIT].eq(sum(sg[i].timing_wait for i in range(n)) != 0)
+        with m.If(zero_timing.any()):
+            m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
+
+        with m.If(blk):
+            m.d.comb += [fifo.flush.eq(1)] + [ip[i].rebase.eq(1) for i in range(n)]
+            m.d.comb += [rp[i].clear.eq(1) for i in range(n)]
+            m.d.sync += [state.eq(State.IDLE)] + [t.eq(0) for t in target]
+        with m.Else():
+            with m.Switch(state):
+                with m.Case(State.IDLE):
+                    with m.If(self.start & ~stop_any):
+                        m.d.sync += state.eq(State.ARMED)
+                    with m.Elif(self.jog_start.any() & ~stop_any):
+                        with m.If((self.jog_start & ~bad_jog).any()):
+                            m.d.sync += state.eq(State.JOG)
+                            m.d.comb += [rp[i].clear.eq(1) for i in range(n)]
+                with m.Case(State.ARMED):
+                    with m.If(stop_any):
+                        m.d.sync += state.eq(State.IDLE)
+                        m.d.comb += fifo.flush.eq(1)
+                    with m.Elif(tick & fifo.rec_valid):
+                        with m.If(bad_load.any()):
+                            m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
+                            enter_stop()
+                        with m.Else():
+                            load_all()
+                            m.d.sync += state.eq(State.RUN)
+                with m.Case(State.RUN):
+                    with m.If(tick):
+                        with m.If(remaining != 1):
+                            with m.If(bad_adv.any()):
+                                m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
+                                enter_stop()
+                            with m.Else():
+                                m.d.comb += [ip[i].advance.eq(1) for i in range(n)]
+                                m.d.sync += remaining.eq(remaining - 1)
+                        with m.Else():
+                            m.d.sync += self.records_done.eq(self.records_done + 1)
+                            with m.If(fifo.rec_valid):
+                                with m.If(bad_load.any()):
+                                    m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
+                                    enter_stop()
+                                with m.Else():
+                                    load_all()
+                            with m.Elif(last):
+                                m.d.comb += [ip[i].set_vel.eq(1) for i in range(n)]
+                                m.d.comb += [rp[i].clear.eq(1) for i in range(n)]
+                                # vel_in = ramp output; force 0 through a zero target below
+                                m.d.sync += state.eq(State.IDLE)
+                            with m.Else():
+                                m.d.comb += set_flags[FLAG_UNDERRUN].eq(1)
+                                enter_stop()
+                    with m.If(stop_any):
+                        enter_stop()
+                with m.Case(State.JOG):
+                    with m.If(tick):
+                        ramp_all()
+                        with m.If(vel_next_zero & targets_zero):
+                            m.d.sync += state.eq(State.IDLE)
+                    with m.If(stop_any):
+                        enter_stop()
+                with m.Case(State.STOP):
+                    with m.If(tick):
+                        ramp_all()
+                        with m.If(vel_next_zero):
+                            m.d.sync += state.eq(State.IDLE)
+                            m.d.comb += fifo.flush.eq(1)
+
+            # jog targets (Idle or Jog only, not while a stop is requested)
+            with m.If(((state == State.IDLE) & ~self.start) | (state == State.JOG)):
+                with m.If(~stop_any):
+                    for i in range(n):
+                        with m.If(self.jog_start[i]):
+                            with m.If(bad_jog[i]):
+                                m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
+                            with m.Else():
+                                m.d.sync += target[i].eq(self.jog_vel[i] << sh_v)
+                        with m.Elif(self.jog_stop[i]):
+                            m.d.sync += target[i].eq(0)
+            with m.If(stop_any):
+                m.d.sync += [t.eq(0) for t in target]
+
+        # the normal program end forces velocity 0 through vel_in
+        with m.If((state == State.RUN) & tick & (remaining == 1) & ~fifo.rec_valid & last):
+            m.d.comb += [ip[i].vel_in.eq(0) for i in range(n)]
+
+        m.d.sync += flags.eq((flags & ~self.clear_flags) | set_flags)
+        return m

@@ -1,0 +1,116 @@
+"""One axis of the interpolator: forward differencing once per tick, and the DDS position
+accumulator that spreads each tick's increment over the tick's clock cycles.
+
+The accumulator ``acc`` has ``ACC_FRAC + tick_log2`` fraction bits and adds the velocity
+register ``vel`` (``ACC_FRAC`` fraction bits) every clock, so over the ``2**tick_log2`` cycles
+of a tick it advances by exactly ``vel / 2**ACC_FRAC`` steps: at every tick boundary ``acc`` is
+the forward-difference position, nothing lost. The commanded integer position ``cmd`` is the
+integer part (floor) of ``acc``.
+
+Per cycle (priority order), at the end of the cycle:
+
+- ``rebase``: ``acc <- rebase_pos + 1/2`` step (the mid-step bias), ``vel, d2, d3 <- 0``;
+- ``load``: ``acc <- p0``, ``vel <- d1``, ``d2 <- d2_in``, ``d3 <- d3_in`` (record start);
+- otherwise ``acc <- acc + vel`` and, with ``advance``: ``vel <- vel + d2``, ``d2 <- d2 + d3``;
+  with ``set_vel`` instead: ``vel <- vel_in`` (the ramp's value).
+"""
+
+from __future__ import annotations
+
+from amaranth import Cat, Const, Module, Signal, signed
+from amaranth.lib import wiring
+from amaranth.lib.wiring import In, Out
+
+from sw.formats import ACC_FRAC, D1, D2, D2_ACC, D3, P0, POSITION, VEL_ACC
+
+__all__ = ["AxisInterpolator", "acc_width"]
+
+
+def acc_width(tick_log2: int) -> int:
+    """Width of the DDS accumulator: 32 integer bits + ACC_FRAC + tick_log2 fraction bits."""
+    return POSITION.width + ACC_FRAC + tick_log2
+
+
+class AxisInterpolator(wiring.Component):
+    """Forward-difference interpolator and DDS accumulator for one axis.
+
+    Parameters
+    ----------
+    tick_log2 : int
+        A tick lasts ``2**tick_log2`` clock cycles.
+
+    Members
+    -------
+    load : In(1)
+        Start a record this cycle with ``p0``, ``d1``, ``d2_in``, ``d3_in`` (raw record formats).
+    p0, d1, d2_in, d3_in : In(signed)
+        Record fields, formats ``P0``, ``D1``, ``D2``, ``D3``.
+    advance : In(1)
+        Tick step of the forward differences (only without ``load``).
+    set_vel : In(1)
+        Replace the velocity by ``vel_in`` (ramp; only without ``load``/``advance``).
+    vel_in : In(signed(VEL_ACC.width))
+        New velocity [steps/tick, ACC_FRAC fraction bits].
+    rebase : In(1)
+        Set the position to ``rebase_pos`` (+1/2 step) and stop.
+    rebase_pos : In(signed(32))
+        Position [steps] to rebase on (the emitted position after an abort).
+    cmd : Out(signed(32))
+        Commanded integer position [steps], floor of ``acc``.
+    vel : Out(signed(VEL_ACC.width))
+        Current per-tick increment [steps/tick, ACC_FRAC fraction bits].
+    vel_next : Out(signed(VEL_ACC.width + 1))
+        ``vel + d2``: the increment ``advance`` would produce (checked against vmax first).
+    """
+
+    def __init__(self, tick_log2: int) -> None:
+        if not isinstance(tick_log2, int) or not 1 <= tick_log2 <= 16:
+            raise ValueError(f"tick_log2 must be an integer in 1..16, not {tick_log2!r}")
+        self.tick_log2 = tick_log2
+        super().__init__({
+            "load": In(1),
+            "p0": In(signed(P0.width)),
+            "d1": In(signed(D1.width)),
+            "d2_in": In(signed(D2.width)),
+            "d3_in": In(signed(D3.width)),
+            "advance": In(1),
+            "set_vel": In(1),
+            "vel_in": In(signed(VEL_ACC.width)),
+            "rebase": In(1),
+            "rebase_pos": In(signed(POSITION.width)),
+            "cmd": Out(signed(POSITION.width)),
+            "vel": Out(signed(VEL_ACC.width)),
+            "vel_next": Out(signed(VEL_ACC.width + 1)),
+        })
+
+    def elaborate(self, platform) -> Module:
+        m = Module()
+        frac = ACC_FRAC + self.tick_log2
+        half = 1 << (frac - 1)
+        acc = Signal(signed(acc_width(self.tick_log2)), init=half)
+        d2 = Signal(signed(D2_ACC.width))
+        d3 = Signal(signed(D3.width))
+
+        m.d.comb += [
+            self.cmd.eq(acc[frac:]),
+            self.vel_next.eq(self.vel + d2),
+        ]
+        with m.If(self.rebase):
+            m.d.sync += [
+                acc.eq(Cat(Const(half, frac), self.rebase_pos)),
+                self.vel.eq(0), d2.eq(0), d3.eq(0),
+            ]
+        with m.Elif(self.load):
+            m.d.sync += [
+                acc.eq(self.p0 << (frac - P0.frac)),
+                self.vel.eq(self.d1 << (ACC_FRAC - D1.frac)),
+                d2.eq(self.d2_in << (ACC_FRAC - D2.frac)),
+                d3.eq(self.d3_in),
+            ]
+        with m.Else():
+            m.d.sync += acc.eq(acc + self.vel)
+            with m.If(self.advance):
+                m.d.sync += [self.vel.eq(self.vel + d2), d2.eq(d2 + d3)]
+            with m.Elif(self.set_vel):
+                m.d.sync += self.vel.eq(self.vel_in)
+        return m

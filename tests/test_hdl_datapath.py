@@ -1,0 +1,230 @@
+"""MotionDatapath in the Amaranth simulator against the golden model: exact edge cycles.
+
+Each case is a script of inputs per cycle, applied identically to the gateware and to
+``sim.model.datapath.DatapathModel``; every step rise, every dir change, the positions, the
+flags and the record count must agree exactly. ``WAVES=1`` writes a VCD under build/.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+from pathlib import Path
+
+import pytest
+from amaranth.sim import Simulator
+
+from hdl.datapath import MotionDatapath, State
+from sim.model.datapath import DatapathModel
+from sw.formats import D1, D2, D3, JERK, N_MAX, P0, VMAX
+from sw.segments import SegmentRecord, pack
+
+AXES, TICK_LOG2, DEPTH = 2, 5, 4
+TIMING = {"step_len": 2, "step_space": 2, "dir_setup": 3, "dir_hold": 2}
+VMAX_RAW = VMAX.to_int(6.0)  # steps/tick
+
+
+def setup_inputs(script: dict, axes: int = AXES, vmax: int = VMAX_RAW, timing=None) -> None:
+    timing = timing or TIMING
+    for a in range(axes):
+        for k, v in timing.items():
+            script.setdefault(0, []).append(("param", k, v, a))
+        script[0].append(("param", "vmax", vmax, a))
+
+
+def run_both(script: dict, n_cycles: int, *, axes=AXES, tick_log2=TICK_LOG2, depth=DEPTH,
+             name="case"):
+    """Apply ``script`` {cycle: [actions]} to RTL and model; return both observations."""
+    dut = MotionDatapath(axes, tick_log2, depth)
+    model = DatapathModel(axes, tick_log2, depth)
+    for c in sorted(script):
+        for act in script[c]:
+            kind = act[0]
+            if kind == "param":
+                model.set_param(c, act[1], act[2], act[3])
+            elif kind == "level":
+                model.set_level(c, act[1], act[2], act[3] if len(act) > 3 else None)
+            elif kind == "word":
+                model.push_word(c, act[1])
+            elif kind == "strobe":
+                model.strobe(c, act[1], act[2] if len(act) > 2 else 1)
+    model.run_until(n_cycles)
+
+    rtl = {"rises": [[] for _ in range(axes)], "dirs": [[] for _ in range(axes)]}
+
+    async def bench(ctx):
+        prev_step = [0] * axes
+        prev_dir = [0] * axes
+        strobes_to_clear = []
+        for c in range(n_cycles):
+            for sig in strobes_to_clear:
+                ctx.set(sig, 0)
+            strobes_to_clear = []
+            for act in script.get(c, []):
+                kind = act[0]
+                if kind == "param":
+                    ctx.set(getattr(dut, act[1])[act[3]], act[2])
+                elif kind == "level":
+                    sig = getattr(dut, act[1])
+                    if len(act) > 3 and act[3] is not None:
+                        cur = ctx.get(sig)
+                        val = (cur | 1 << act[3]) if act[2] else (cur & ~(1 << act[3]))
+                        ctx.set(sig, val)
+                    else:
+                        ctx.set(sig, act[2])
+                elif kind == "word":
+                    ctx.set(dut.word_data, act[1])
+                    ctx.set(dut.word_stb, 1)
+                    strobes_to_clear.append(dut.word_stb)
+                elif kind == "strobe":
+                    sig = getattr(dut, act[1])
+                    ctx.set(sig, act[2] if len(act) > 2 else 1)
+                    strobes_to_clear.append(sig)
+            await ctx.tick()
+            step, dirv = ctx.get(dut.step), ctx.get(dut.dir)
+            for a in range(axes):
+                s, d = step >> a & 1, dirv >> a & 1
+                if s and not prev_step[a]:
+                    rtl["rises"][a].append(c + 1)
+                if d != prev_dir[a]:
+                    rtl["dirs"][a].append((c + 1, d))
+                prev_step[a], prev_dir[a] = s, d
+        rtl["pos"] = [ctx.get(dut.pos[a]) for a in range(axes)]
+        rtl["vel"] = [ctx.get(dut.vel[a]) for a in range(axes)]
+        rtl["flags"] = ctx.get(dut.flags)
+        rtl["done"] = ctx.get(dut.records_done)
+        rtl["state"] = ctx.get(dut.state)
+        rtl["level"] = ctx.get(dut.fifo_level)
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    if os.environ.get("WAVES", "0") not in ("", "0"):
+        out = Path("build/amaranth") / f"{name}.vcd"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with sim.write_vcd(str(out)):
+            sim.run()
+    else:
+        sim.run()
+    return rtl, model
+
+
+def compare(rtl, model, axes=AXES):
+    for a in range(axes):
+        mr = model.step_edges(a)
+        rr = rtl["rises"][a]
+        bad = next((i for i, (x, y) in enumerate(zip(rr, mr, strict=False)) if x != y), None)
+        assert rr == mr, (f"axis {a} step rises differ at index {bad}: rtl {rr[:12]} ({len(rr)}) "
+                          f"model {mr[:12]} ({len(mr)})")
+        assert rtl["dirs"][a] == model.dir_edges(a), (a, rtl["dirs"][a], model.dir_edges(a))
+        assert rtl["pos"][a] == model.position(a), (a, rtl["pos"][a], model.position(a))
+        assert rtl["vel"][a] == model.velocity(a), (a, rtl["vel"][a], model.velocity(a))
+    assert rtl["flags"] == model.flags(), (bin(rtl["flags"]), bin(model.flags()))
+    assert rtl["done"] == model.records_done, (rtl["done"], model.records_done)
+    assert rtl["state"] == model.state, (rtl["state"], model.state)
+    assert rtl["level"] == model.fifo_level(), (rtl["level"], model.fifo_level())
+
+
+def rec(n, p0, v, acc=(0.0, 0.0), jerk=(0.0, 0.0), last=False) -> SegmentRecord:
+    """A record from float start [steps], velocity [steps/tick], d2, d3."""
+    return SegmentRecord(n, last, tuple(P0.to_int(x + 0.5) for x in p0),
+                         tuple(D1.to_int(x) for x in v), tuple(D2.to_int(x) for x in acc),
+                         tuple(D3.to_int(x) for x in jerk))
+
+
+def push(script, cycle, records, gap=1):
+    for w in pack(records):
+        script.setdefault(cycle, []).append(("word", w))
+        cycle += gap
+    return cycle
+
+
+def test_two_records_program_end():
+    script: dict = {}
+    setup_inputs(script)
+    c = push(script, 1, [rec(3, (0, 0), (1.3, -0.7)), rec(4, (3.9, -2.1), (0.2, 2.5), last=True)])
+    script.setdefault(c + 2, []).append(("strobe", "start"))
+    rtl, model = run_both(script, 400)
+    compare(rtl, model)
+    assert model.records_done == 2 and model.state == State.IDLE
+    assert len(rtl["rises"][0]) > 3 and len(rtl["rises"][1]) > 5
+    assert rtl["flags"] == 0, bin(rtl["flags"])
+
+
+def test_cubic_records_sign_changes_and_timing_waits():
+    rng = random.Random(3)
+    script: dict = {}
+    setup_inputs(script, timing={"step_len": 3, "step_space": 4, "dir_setup": 5, "dir_hold": 2})
+    recs = []
+    pos = [0.0, 0.0]
+    for i in range(6):
+        n = rng.randint(1, 9)
+        v = [rng.uniform(-5, 5), rng.uniform(-3, 3)]
+        acc = [rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5)]
+        jerk = [rng.uniform(-1, 1) * 2**-12, 0.0]
+        recs.append(rec(n, pos, v, acc, jerk, last=(i == 5)))
+        pos = [p + rng.uniform(-4, 4) for p in pos]
+    c = push(script, 0, recs[:3])
+    script.setdefault(c, []).append(("strobe", "start"))
+    push(script, c + 40, recs[3:])
+    rtl, model = run_both(script, 1600, depth=4)
+    compare(rtl, model)
+    assert model.flags() & 0b0100, "expected timing waits at 5 steps/tick with 7-cycle steps"
+
+
+@pytest.mark.parametrize("event", ["underrun", "stop", "abort", "kill", "bad_vmax"])
+def test_stops(event):
+    script: dict = {}
+    setup_inputs(script)
+    for a in range(AXES):
+        script[0].append(("param", "stop_decel", D2.to_int(0.4) >> 0, a))
+    recs = [rec(N_MAX // 64, (0, 0), (2.5, -1.5)) for _ in range(2)]
+    if event == "bad_vmax":
+        recs.append(rec(5, (0, 0), (1.0, 0.0), acc=(1.5, 0.0)))
+    c = push(script, 0, recs)
+    script.setdefault(c, []).append(("strobe", "start"))
+    if event in ("stop", "abort"):
+        script.setdefault(c + 211, []).append(("strobe", event))
+    if event == "kill":
+        script.setdefault(c + 150, []).append(("level", "kill", 1))
+        script.setdefault(c + 190, []).append(("level", "kill", 0))
+    rtl, model = run_both(script, 2200)
+    compare(rtl, model)
+    flags = model.flags()
+    if event == "underrun":
+        assert flags & 1, bin(flags)
+    if event == "bad_vmax":
+        assert flags & 8, bin(flags)
+    assert model.state == State.IDLE and model.fifo_level() == 0
+
+
+def test_jog_trapezoid_and_scurve_inhibit():
+    script: dict = {}
+    setup_inputs(script)
+    script[0] += [("param", "jog_vel", D1.to_int(3.0), 0),
+                  ("param", "jog_accel", D2.to_int(0.3), 0),
+                  ("param", "jog_vel", D1.to_int(-2.0), 1),
+                  ("param", "jog_accel", D2.to_int(0.2), 1),
+                  ("param", "jog_jerk", JERK.to_int(0.015), 1),
+                  ("param", "stop_decel", D2.to_int(0.25), 0),
+                  ("param", "stop_decel", D2.to_int(0.25), 1)]
+    script.setdefault(5, []).append(("strobe", "jog_start", 0b11))
+    script.setdefault(300, []).append(("level", "inhibit_neg", 1, 1))
+    script.setdefault(420, []).append(("level", "inhibit_neg", 0, 1))
+    script.setdefault(700, []).append(("strobe", "jog_stop", 0b01))
+    script.setdefault(900, []).append(("strobe", "stop"))
+    rtl, model = run_both(script, 1500)
+    compare(rtl, model)
+    assert len(rtl["rises"][0]) > 20 and len(rtl["rises"][1]) > 20
+
+
+def test_overflow_refuses_whole_record():
+    script: dict = {}
+    setup_inputs(script)
+    recs = [rec(2, (i, 0), (0.5, 0.5), last=(i == 6)) for i in range(7)]
+    c = push(script, 0, recs)
+    script.setdefault(c + 3, []).append(("strobe", "start"))
+    rtl, model = run_both(script, 800, depth=4)
+    compare(rtl, model)
+    assert model.flags() & 2, "7 records into a depth-4 FIFO must overflow"
+    assert model.records_done == 4, model.records_done
