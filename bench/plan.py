@@ -5,20 +5,25 @@ For every registered method whose module exists (missing ones are listed with a 
 ratio to T* (the ``optimal`` planner's result, itself checked against the published T*),
 feasible count, mean evaluations and mean wall time per run. Writes ``build/bench/plan.json``
 and convergence plots (seed 1, best and mean per generation) ``build/bench/plan_convergence_*.png``.
-Run alone with ``python -m bench plan``.
+Methods that build their own trajectory (``jerk-optimal``) run once (seed 1) in a subprocess
+through ``packmotion plan --json`` with a timeout, so a crash or a hang there is reported in the
+table instead of ending the benchmark. Run alone with ``python -m bench plan``.
 """
 
 from __future__ import annotations
 
+import json
 import statistics
+import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 from bench import OUT_DIR, write_json
 from sim.commands import DEFAULT_JOB
 from sw.job import load_job
-from sw.plan import PLANNERS, UnknownMethod, get_planner
+from sw.plan import DURATION_METHODS, PLANNERS, UnknownMethod, get_planner
 from sw.plan.run import plan_job
 
 __all__ = ["PUBLISHED_T_STAR", "run"]
@@ -49,7 +54,28 @@ def _summarise(method: str, case: str, runs: list[Any], t_star: float) -> dict[s
     }
 
 
-def run(out_dir: Path = OUT_DIR, seeds: tuple[int, ...] = SEEDS) -> dict[str, Any]:
+SUBPROCESS_TIMEOUT_S = 600
+
+
+def _run_isolated(method: str, mode: str, seed: int) -> list[Any]:
+    """``packmotion plan --json`` in a subprocess; results as attribute objects."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "plan", str(DEFAULT_JOB), "--method", method,
+         "--mode", mode, "--seed", str(seed), "--json"],
+        capture_output=True, text=True, timeout=SUBPROCESS_TIMEOUT_S,
+        cwd=Path(__file__).resolve().parent.parent,
+    )
+    if proc.returncode != 0:
+        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        raise RuntimeError(f"exit status {proc.returncode}: {tail}")
+    return [SimpleNamespace(**r) for r in json.loads(proc.stdout)["results"]]
+
+
+def run(
+    out_dir: Path = OUT_DIR,
+    seeds: tuple[int, ...] = SEEDS,
+    methods: tuple[str, ...] = tuple(PLANNERS),
+) -> dict[str, Any]:
     """Run the benchmark, print the table, write ``plan.json``; returns the data."""
     job = load_job(DEFAULT_JOB)
     # T*: the deterministic optimum per case
@@ -60,7 +86,7 @@ def run(out_dir: Path = OUT_DIR, seeds: tuple[int, ...] = SEEDS) -> dict[str, An
     rows: list[dict[str, Any]] = []
     missing: dict[str, str] = {}
     histories: dict[str, dict[str, list]] = {m: {} for m in MODES}
-    for method in PLANNERS:
+    for method in methods:
         try:
             get_planner(method)
         except UnknownMethod as exc:
@@ -68,11 +94,14 @@ def run(out_dir: Path = OUT_DIR, seeds: tuple[int, ...] = SEEDS) -> dict[str, An
             continue
         for mode in MODES:
             per_case: dict[str, list[Any]] = {}
+            isolated = method not in DURATION_METHODS
             try:
-                for seed in seeds:
-                    for r in plan_job(job, method, mode, seed=seed, show_progress=False):
+                for seed in seeds[:1] if isolated else seeds:
+                    results = (_run_isolated(method, mode, seed) if isolated else
+                               plan_job(job, method, mode, seed=seed, show_progress=False))
+                    for r in results:
                         per_case.setdefault(_case(mode, r.axes), []).append(r)
-                        if seed == seeds[0] and len(r.history) > 1:
+                        if not isolated and seed == seeds[0] and len(r.history) > 1:
                             histories[mode][f"{method} {_case(mode, r.axes)}"] = r.history
             except Exception as exc:  # a broken planner is reported, not fatal
                 missing[f"{method} {mode}"] = f"failed: {type(exc).__name__}: {exc}"

@@ -152,8 +152,9 @@ def test_bench_plan_one_seed(tmp_path) -> None:
     import json
 
     from bench.plan import run
+    from sw.plan import DURATION_METHODS
 
-    data = run(tmp_path, seeds=(1,))
+    data = run(tmp_path, seeds=(1,), methods=DURATION_METHODS)
     saved = json.loads((tmp_path / "plan.json").read_text())
     rows = {(r["method"], r["case"]): r for r in saved["rows"]}
     assert rows[("optimal", "sync")]["mean_s"] <= 1.0005 * T_STAR_SYNC
