@@ -3,16 +3,16 @@
 ::
 
     Idle --start--> Home --> WaitMaterial --> LowerZ --> CloseGripper --> Lift --> Move
-         ^                    ^   |  (cycle stop / no more boxes --> Idle)         |
-         |                    |   v                                                 v
-         |                  Return <-- OpenGripper <-- Lower <---------------------+
-         |
-       reset (refused while a fault is active)
-         |
-       Fault <-- any state, on a fault (z limit, servo alarm, E-stop, watchdog, underrun, link
-                 error, state timeout, failed action): motion stopped as configured, logged
+     ^                        ^    |                                               |
+     |                        |    +--> Idle   (cycle stop requested / no more boxes)
+     |                        |                                                    v
+     |                      Return <-- OpenGripper <-- Lower <---------------------+
+     |
+     +--reset-- Fault <-- every other state, on a fault: z limit, servo alarm, E-stop,
+                          watchdog, FIFO underrun, link error, state timeout, failed action
+                          (motion stopped as configured, logged with time and cause)
 
-Every transition is one entry of :data:`TRANSITIONS`; every state's docstring line says what it
+Every transition is one entry of :data:`TRANSITIONS`; each :class:`State`'s value says what it
 waits for. The machine drives the cell only through :class:`CellIO`, so a fake drives the tests
 and the integrator binds the real driver. After a fault the operator must ``reset`` (refused
 while any fault is still active); the machine then waits in ``Idle`` and moves again only when

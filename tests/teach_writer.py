@@ -55,13 +55,16 @@ def _current_program(store: TeachStore) -> tuple[str, int]:
 def run_safe(path: str) -> None:
     store = TeachStore(path)
     print("ready", flush=True)
+    name, n = _current_program(store)
     while True:
-        name, n = _current_program(store)
+        if n >= POINTS_PER_PROGRAM:
+            name, n = _current_program(store)
         point = TeachPoint.from_steps(expected_steps(name, n), SPU)
         prog = store.append_point(name, point)
         stored = prog.points[-1]
         # The acknowledgement: printed only after append_point returned, i.e. after COMMIT.
         print(f"ack {stored.point_id} {name} {prog.revision} {stored.index}", flush=True)
+        n = len(prog.points)
 
 
 def run_unsafe(path: str) -> None:

@@ -327,7 +327,11 @@ class TeachStore:
         # isolation_level=None: we issue BEGIN/COMMIT ourselves, so the commit point is explicit.
         self._db = sqlite3.connect(self._path, isolation_level=None, timeout=30.0)
         try:
-            self._db.execute("PRAGMA journal_mode=WAL")
+            mode = self._db.execute("PRAGMA journal_mode=WAL").fetchone()[0]
+            if mode != "wal" and self._path != ":memory:":
+                # e.g. a file system without shared memory: the durability contract needs WAL.
+                raise TeachError(f"Database {self._path} must support WAL journaling; SQLite "
+                                 f"kept journal_mode {mode!r}")
             self._db.execute("PRAGMA synchronous=FULL")
             self._db.execute("PRAGMA foreign_keys=ON")
             with self._txn():
@@ -374,7 +378,10 @@ class TeachStore:
 
     # -- reading ----------------------------------------------------------------------------
     def programs(self) -> list[ProgramInfo]:
-        """Every program with its current revision, ordered by name."""
+        """Every program with its current revision, ordered by name.
+
+        A summary from the revision rows, not checksum-verified; :meth:`load` verifies.
+        """
         rows = self._db.execute(
             "SELECT p.id, p.name, p.created_s, r.revision, r.n_points FROM program p "
             "JOIN revision r ON r.program_id = p.id AND r.revision = "
