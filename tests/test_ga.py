@@ -2,18 +2,18 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from sw.job import load_job
 from sw.plan.ga import GAParams, penalty_cost, plan_ga
 from sw.plan.problem import PlanProblem
+from sw.plan.run import problems_for
 
-PAPER_Q = np.array(
-    [[10, 55, 70, 125, 105, 95, -15, -55],
-     [15, 20, 25, -50, -60, -75, -15, 5],
-     [40, 175, 195, 115, 10, -15, 95, 45]], dtype=float
-).T
-PAPER_V, PAPER_A, PAPER_J = [90.0, 85.0, 90.0], [35.0, 30.0, 65.0], [50.0, 50.0, 45.0]
+# The paper's case as the project's job (x, y, z from the paper + a non-binding rotation r).
+SEED_JOB = load_job(Path(__file__).resolve().parents[1] / "sim" / "jobs" / "seed.toml")
 T_STAR_SYNC_S = 17.5984
 
 
@@ -72,7 +72,7 @@ def test_tiny_budget_is_respected() -> None:
 
 
 def test_paper_case_improves_on_random_and_respects_the_optimum() -> None:
-    problem = PlanProblem(PAPER_Q, PAPER_V, PAPER_A, PAPER_J, budget=20_000)
+    problem = problems_for(SEED_JOB, "sync", "bspline", 20_000)[0]
     out = plan_ga(problem, seed=0, budget=20_000)
     total = float(out.durations.sum())
     first = out.history[0][0]

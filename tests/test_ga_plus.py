@@ -1,31 +1,32 @@
 """``ga+``: our GA. Feasible, within budget, deterministic, and at the optimum on the paper's case.
 
-The paper's case optima (checked by two independent global methods, see docs/ga.md) are copied
-here on purpose: sync 17.5984 s; per axis 9.7527 / 10.1113 / 15.5465 s.
+The paper's case is the project's job ``sim/jobs/seed.toml`` (x, y, z from the paper plus a
+non-binding rotation r). Its optima (found by two independent global methods, SEED notes) are
+copied here on purpose: sync 17.5984 s; per axis x, y, z 9.7527 / 10.1113 / 15.5465 s.
 """
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from sw.job import load_job
 from sw.plan.ga_plus import GAPlusParams, _LocalSearch, plan_ga_plus, unique_best_first
 from sw.plan.problem import PlanProblem
+from sw.plan.run import problems_for
 
-PAPER_Q = np.array(
-    [[10, 55, 70, 125, 105, 95, -15, -55],
-     [15, 20, 25, -50, -60, -75, -15, 5],
-     [40, 175, 195, 115, 10, -15, 95, 45]], dtype=float
-).T
-PAPER_V, PAPER_A, PAPER_J = [90.0, 85.0, 90.0], [35.0, 30.0, 65.0], [50.0, 50.0, 45.0]
-T_STAR_S = {"sync": 17.5984, "axis0": 9.7527, "axis1": 10.1113, "axis2": 15.5465}
+SEED_JOB = load_job(Path(__file__).resolve().parents[1] / "sim" / "jobs" / "seed.toml")
+T_STAR_S = {"sync": 17.5984, "x": 9.7527, "y": 10.1113, "z": 15.5465}
 
 
 def paper_problem(mode: str, budget: int | None = None) -> PlanProblem:
-    sync = PlanProblem(PAPER_Q, PAPER_V, PAPER_A, PAPER_J, budget=budget)
-    return sync if mode == "sync" else sync.axis(int(mode[-1]))
+    """``sync``: all axes of the seed job; an axis name: that axis alone (per-axis mode)."""
+    if mode == "sync":
+        return problems_for(SEED_JOB, "sync", "bspline", budget)[0]
+    return problems_for(SEED_JOB, "per-axis", "bspline", budget)[SEED_JOB.axis_names.index(mode)]
 
 
 def random_problem(seed: int, budget: int | None = None) -> PlanProblem:
@@ -129,6 +130,11 @@ def _run(mode: str, seed: int) -> tuple[float, float, int]:
     assert worst <= 1.0, f"{mode} seed {seed}: ratio {worst} > 1"
     assert out.evaluations <= 20_000 and problem.evaluations == out.evaluations
     return float(out.durations.sum()), wall, out.evaluations
+
+
+def test_seed_job_is_the_papers_case() -> None:
+    assert SEED_JOB.axis_names[:3] == ["x", "y", "z"], SEED_JOB.axis_names
+    assert paper_problem("sync").n_segments == 7
 
 
 def test_paper_case_sync_reaches_the_optimum() -> None:

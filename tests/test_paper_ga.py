@@ -8,9 +8,12 @@ their minimum).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from sw.job import load_job
 from sw.plan.ga_common import (
     crossover_probability,
     digit_mutation,
@@ -20,14 +23,11 @@ from sw.plan.ga_common import (
 )
 from sw.plan.paper_ga import PaperGAParams, high_positions, plan_paper_ga
 from sw.plan.problem import PlanProblem
+from sw.plan.run import problems_for
 
 # The paper's case (Table 1 waypoints [deg], Table 2 limits), copied here on purpose.
-PAPER_Q = np.array(
-    [[10, 55, 70, 125, 105, 95, -15, -55],
-     [15, 20, 25, -50, -60, -75, -15, 5],
-     [40, 175, 195, 115, 10, -15, 95, 45]], dtype=float
-).T
-PAPER_V, PAPER_A, PAPER_J = [90.0, 85.0, 90.0], [35.0, 30.0, 65.0], [50.0, 50.0, 45.0]
+# The paper's case as the project's job (x, y, z from the paper + a non-binding rotation r).
+SEED_JOB = load_job(Path(__file__).resolve().parents[1] / "sim" / "jobs" / "seed.toml")
 T_STAR_SYNC_S = 17.5984
 
 
@@ -160,7 +160,7 @@ def test_bad_arguments_named() -> None:
 
 def test_paper_case_collapses_as_documented() -> None:
     """What docs/ga.md reports: copies of the best take over and the rates sit at their floor."""
-    problem = PlanProblem(PAPER_Q, PAPER_V, PAPER_A, PAPER_J, budget=20_000)
+    problem = problems_for(SEED_JOB, "sync", "bspline", 20_000)[0]
     out = plan_paper_ga(problem, seed=0, budget=20_000)
     n = out.notes
     assert n["feasible"] and out.evaluations <= 20_000
