@@ -219,7 +219,7 @@ async def access_kinds(dut: Any) -> None:
     # Strobes: one pulse per write carrying the value, reads 0.
     ctrl = REGMAP.by_name("CTRL")
     before = (await tb.strobe_state())["CTRL"][0]
-    assert await tb.write(ctrl.offset, ctrl.pack(start=1, fifo_flush=1))
+    assert await tb.write(ctrl.offset, ctrl.pack(start=1, abort=1))
     assert await tb.write(ctrl.offset, 0)
     count, word = (await tb.strobe_state())["CTRL"]
     assert count == before + 2 and word == 0, f"CTRL strobes {count - before}, last 0x{word:x}"
@@ -337,7 +337,7 @@ async def random_fuzz_against_model(dut: Any) -> None:
     # Half the mapped picks go to the registers with the most behaviour (W1C, strobes, pairs).
     focus = [REGMAP.by_name(n).offset for n in (
         "FAULT", "MATERIAL_EVENT", "CTRL", "SEG_DATA", "WDT_KICK", "TICKS_LO", "TICKS_HI",
-        "AXIS0_JOG_VEL_LO", "AXIS0_JOG_VEL_HI", "AXIS1_VEL_LO", "AXIS1_VEL_HI", "WDT_PERIOD",
+        "AXIS0_JOG_VEL", "AXIS0_VMAX", "AXIS1_VEL_LO", "AXIS1_VEL_HI", "WDT_PERIOD",
         "AXIS2_STEP_LEN", "AXIS3_AXIS_CTRL", "STATUS")]
     mismatches: list[str] = []
     done = 0

@@ -29,7 +29,7 @@
 
 /* Hardware parameters the host reads to adapt (R) */
 #define PKM_CONFIG_OFFSET 0x008u
-#define PKM_CONFIG_RESET 0x00000804u
+#define PKM_CONFIG_RESET 0x220a0804u
 #define PKM_CONFIG_AXES_SHIFT 0u
 #define PKM_CONFIG_AXES_MASK 0x000000ffu
 #define PKM_CONFIG_FIFO_DEPTH_LOG2_SHIFT 8u
@@ -54,8 +54,6 @@
 #define PKM_CTRL_STOP_MASK 0x00000002u
 #define PKM_CTRL_ABORT_SHIFT 2u
 #define PKM_CTRL_ABORT_MASK 0x00000004u
-#define PKM_CTRL_FIFO_FLUSH_SHIFT 3u
-#define PKM_CTRL_FIFO_FLUSH_MASK 0x00000008u
 
 /* Core status (R) */
 #define PKM_STATUS_OFFSET 0x014u
@@ -185,17 +183,17 @@
 #define PKM_IRQ_STATUS_FIFO_LOW_SHIFT 10u
 #define PKM_IRQ_STATUS_FIFO_LOW_MASK 0x00000400u
 
-/* Segment FIFO fill level (R) */
+/* Segment FIFO fill level (whole records only) (R) */
 #define PKM_FIFO_LEVEL_OFFSET 0x02cu
 #define PKM_FIFO_LEVEL_RESET 0x00000000u
-#define PKM_FIFO_LEVEL_WORDS_SHIFT 0u
-#define PKM_FIFO_LEVEL_WORDS_MASK 0x0000ffffu
+#define PKM_FIFO_LEVEL_RECORDS_SHIFT 0u
+#define PKM_FIFO_LEVEL_RECORDS_MASK 0x0000ffffu
 
 /* FIFO low-water mark (RW) */
 #define PKM_FIFO_LOW_WATER_OFFSET 0x030u
-#define PKM_FIFO_LOW_WATER_RESET 0x00000040u
-#define PKM_FIFO_LOW_WATER_WORDS_SHIFT 0u
-#define PKM_FIFO_LOW_WATER_WORDS_MASK 0x0000ffffu
+#define PKM_FIFO_LOW_WATER_RESET 0x00000020u
+#define PKM_FIFO_LOW_WATER_RECORDS_SHIFT 0u
+#define PKM_FIFO_LOW_WATER_RECORDS_MASK 0x0000ffffu
 
 /* Push one word of a segment record into the FIFO (WS) */
 #define PKM_SEG_DATA_OFFSET 0x034u
@@ -359,89 +357,52 @@
 #define PKM_AXIS_DIR_HOLD_CYCLES_MASK 0x0000ffffu
 #define PKM_AXIS_DIR_HOLD(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_DIR_HOLD_OFFSET)
 
-/* Jog target velocity (low word; read LO first) (RW) */
-#define PKM_AXIS_JOG_VEL_LO_OFFSET 0x1cu
-#define PKM_AXIS_JOG_VEL_LO_RESET 0x00000000u
-#define PKM_AXIS_JOG_VEL_LO_VALUE_SHIFT 0u
-#define PKM_AXIS_JOG_VEL_LO_VALUE_MASK 0xffffffffu
-#define PKM_AXIS_JOG_VEL_LO(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_JOG_VEL_LO_OFFSET)
+/* Jog target velocity (beyond VMAX: refused at jog_start, bad_value) (RW) */
+#define PKM_AXIS_JOG_VEL_OFFSET 0x1cu
+#define PKM_AXIS_JOG_VEL_RESET 0x00000000u
+#define PKM_AXIS_JOG_VEL_VALUE_SHIFT 0u
+#define PKM_AXIS_JOG_VEL_VALUE_MASK 0xffffffffu
+#define PKM_AXIS_JOG_VEL(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_JOG_VEL_OFFSET)
 
-/* Jog target velocity (high word) (RW) */
-#define PKM_AXIS_JOG_VEL_HI_OFFSET 0x20u
-#define PKM_AXIS_JOG_VEL_HI_RESET 0x00000000u
-#define PKM_AXIS_JOG_VEL_HI_VALUE_SHIFT 0u
-#define PKM_AXIS_JOG_VEL_HI_VALUE_MASK 0xffffffffu
-#define PKM_AXIS_JOG_VEL_HI(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_JOG_VEL_HI_OFFSET)
+/* Jog acceleration limit (RW) */
+#define PKM_AXIS_JOG_ACCEL_OFFSET 0x20u
+#define PKM_AXIS_JOG_ACCEL_RESET 0x00000000u
+#define PKM_AXIS_JOG_ACCEL_VALUE_SHIFT 0u
+#define PKM_AXIS_JOG_ACCEL_VALUE_MASK 0xffffffffu
+#define PKM_AXIS_JOG_ACCEL(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_JOG_ACCEL_OFFSET)
 
-/* Jog acceleration limit (low word; read LO first) (RW) */
-#define PKM_AXIS_JOG_ACCEL_LO_OFFSET 0x24u
-#define PKM_AXIS_JOG_ACCEL_LO_RESET 0x00000000u
-#define PKM_AXIS_JOG_ACCEL_LO_VALUE_SHIFT 0u
-#define PKM_AXIS_JOG_ACCEL_LO_VALUE_MASK 0xffffffffu
-#define PKM_AXIS_JOG_ACCEL_LO(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_JOG_ACCEL_LO_OFFSET)
+/* Jog jerk limit (RW) */
+#define PKM_AXIS_JOG_JERK_OFFSET 0x24u
+#define PKM_AXIS_JOG_JERK_RESET 0x00000000u
+#define PKM_AXIS_JOG_JERK_VALUE_SHIFT 0u
+#define PKM_AXIS_JOG_JERK_VALUE_MASK 0xffffffffu
+#define PKM_AXIS_JOG_JERK(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_JOG_JERK_OFFSET)
 
-/* Jog acceleration limit (high word) (RW) */
-#define PKM_AXIS_JOG_ACCEL_HI_OFFSET 0x28u
-#define PKM_AXIS_JOG_ACCEL_HI_RESET 0x00000000u
-#define PKM_AXIS_JOG_ACCEL_HI_VALUE_SHIFT 0u
-#define PKM_AXIS_JOG_ACCEL_HI_VALUE_MASK 0xffffffffu
-#define PKM_AXIS_JOG_ACCEL_HI(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_JOG_ACCEL_HI_OFFSET)
+/* Controlled-stop deceleration (RW) */
+#define PKM_AXIS_STOP_DECEL_OFFSET 0x28u
+#define PKM_AXIS_STOP_DECEL_RESET 0x00000000u
+#define PKM_AXIS_STOP_DECEL_VALUE_SHIFT 0u
+#define PKM_AXIS_STOP_DECEL_VALUE_MASK 0xffffffffu
+#define PKM_AXIS_STOP_DECEL(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_STOP_DECEL_OFFSET)
 
-/* Jog jerk limit, 0 = trapezoid (low word; read LO first) (RW) */
-#define PKM_AXIS_JOG_JERK_LO_OFFSET 0x2cu
-#define PKM_AXIS_JOG_JERK_LO_RESET 0x00000000u
-#define PKM_AXIS_JOG_JERK_LO_VALUE_SHIFT 0u
-#define PKM_AXIS_JOG_JERK_LO_VALUE_MASK 0xffffffffu
-#define PKM_AXIS_JOG_JERK_LO(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_JOG_JERK_LO_OFFSET)
-
-/* Jog jerk limit, 0 = trapezoid (high word) (RW) */
-#define PKM_AXIS_JOG_JERK_HI_OFFSET 0x30u
-#define PKM_AXIS_JOG_JERK_HI_RESET 0x00000000u
-#define PKM_AXIS_JOG_JERK_HI_VALUE_SHIFT 0u
-#define PKM_AXIS_JOG_JERK_HI_VALUE_MASK 0xffffffffu
-#define PKM_AXIS_JOG_JERK_HI(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_JOG_JERK_HI_OFFSET)
-
-/* Controlled-stop deceleration (low word; read LO first) (RW) */
-#define PKM_AXIS_STOP_DECEL_LO_OFFSET 0x34u
-#define PKM_AXIS_STOP_DECEL_LO_RESET 0x00000000u
-#define PKM_AXIS_STOP_DECEL_LO_VALUE_SHIFT 0u
-#define PKM_AXIS_STOP_DECEL_LO_VALUE_MASK 0xffffffffu
-#define PKM_AXIS_STOP_DECEL_LO(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_STOP_DECEL_LO_OFFSET)
-
-/* Controlled-stop deceleration (high word) (RW) */
-#define PKM_AXIS_STOP_DECEL_HI_OFFSET 0x38u
-#define PKM_AXIS_STOP_DECEL_HI_RESET 0x00000000u
-#define PKM_AXIS_STOP_DECEL_HI_VALUE_SHIFT 0u
-#define PKM_AXIS_STOP_DECEL_HI_VALUE_MASK 0xffffffffu
-#define PKM_AXIS_STOP_DECEL_HI(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_STOP_DECEL_HI_OFFSET)
-
-/* Largest velocity magnitude accepted (beyond: bad_value) (low word; read LO first) (RW) */
-#define PKM_AXIS_VMAX_LO_OFFSET 0x3cu
-#define PKM_AXIS_VMAX_LO_RESET 0x00000000u
-#define PKM_AXIS_VMAX_LO_VALUE_SHIFT 0u
-#define PKM_AXIS_VMAX_LO_VALUE_MASK 0xffffffffu
-#define PKM_AXIS_VMAX_LO(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_VMAX_LO_OFFSET)
-
-/* Largest velocity magnitude accepted (beyond: bad_value) (high word) (RW) */
-#define PKM_AXIS_VMAX_HI_OFFSET 0x40u
-#define PKM_AXIS_VMAX_HI_RESET 0x00000000u
-#define PKM_AXIS_VMAX_HI_VALUE_SHIFT 0u
-#define PKM_AXIS_VMAX_HI_VALUE_MASK 0xffffffffu
-#define PKM_AXIS_VMAX_HI(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_VMAX_HI_OFFSET)
+/* Largest |velocity increment| accepted (records and jogs beyond it: bad_value) (RW) */
+#define PKM_AXIS_VMAX_OFFSET 0x2cu
+#define PKM_AXIS_VMAX_RESET 0x00000000u
+#define PKM_AXIS_VMAX_VALUE_SHIFT 0u
+#define PKM_AXIS_VMAX_VALUE_MASK 0xffffffffu
+#define PKM_AXIS_VMAX(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_VMAX_OFFSET)
 
 /* Axis commands (strobes) (WS) */
-#define PKM_AXIS_AXIS_CTRL_OFFSET 0x44u
+#define PKM_AXIS_AXIS_CTRL_OFFSET 0x30u
 #define PKM_AXIS_AXIS_CTRL_RESET 0x00000000u
 #define PKM_AXIS_AXIS_CTRL_JOG_START_SHIFT 0u
 #define PKM_AXIS_AXIS_CTRL_JOG_START_MASK 0x00000001u
 #define PKM_AXIS_AXIS_CTRL_JOG_STOP_SHIFT 1u
 #define PKM_AXIS_AXIS_CTRL_JOG_STOP_MASK 0x00000002u
-#define PKM_AXIS_AXIS_CTRL_ZERO_POS_SHIFT 2u
-#define PKM_AXIS_AXIS_CTRL_ZERO_POS_MASK 0x00000004u
 #define PKM_AXIS_AXIS_CTRL(n) (PKM_AXIS_BLOCK(n) + PKM_AXIS_AXIS_CTRL_OFFSET)
 
 /* Axis status (R) */
-#define PKM_AXIS_AXIS_STATUS_OFFSET 0x48u
+#define PKM_AXIS_AXIS_STATUS_OFFSET 0x34u
 #define PKM_AXIS_AXIS_STATUS_RESET 0x00000000u
 #define PKM_AXIS_AXIS_STATUS_MOVING_SHIFT 0u
 #define PKM_AXIS_AXIS_STATUS_MOVING_MASK 0x00000001u

@@ -356,10 +356,13 @@ def _flags(names: tuple[tuple[str, str], ...], prefix: str = "", reset: int = 0)
     ]
 
 
-def _per_axis_fields(axes: int, resets: Mapping[str, int], docs: Mapping[str, str]) -> list[Field]:
+def _per_axis_fields(
+    axes: int, resets: Mapping[str, int], docs: Mapping[str, str],
+    estop_access: Access | None = None,
+) -> list[Field]:
     """The INPUTS layout: estop bit 0, material bit 1, per-axis bytes at 8 / 16 / 24."""
     return [
-        Field("estop", 0, 1, reset=resets["estop"], doc=docs["estop"]),
+        Field("estop", 0, 1, access=estop_access, reset=resets["estop"], doc=docs["estop"]),
         Field("material", 1, 1, reset=resets["material"], doc=docs["material"]),
         Field("limit_min", 8, axes, reset=resets["limit"], doc=docs["limit_min"]),
         Field("limit_max", 16, axes, reset=resets["limit"], doc=docs["limit_max"]),
@@ -404,9 +407,10 @@ def _global_block(axes: int) -> list[Register]:
              Field("major", 16, 16, reset=0, doc="major version")], "Register map version"),
         _reg("CONFIG", 0x008, R, [
             Field("axes", 0, 8, reset=axes, doc="number of axes"),
-            Field("fifo_depth_log2", 8, 8, reset=8, doc="segment FIFO depth = 2**n words"),
-            Field("tick_log2", 16, 8, reset=0, doc="interpolator tick = every 2**n clocks"),
-            Field("frac_bits", 24, 8, reset=0, doc="fraction bits of positions [steps]"),
+            Field("fifo_depth_log2", 8, 8, reset=8, doc="segment FIFO depth = 2**n records"),
+            Field("tick_log2", 16, 8, reset=10, doc="interpolator tick = every 2**n clocks"),
+            Field("frac_bits", 24, 8, reset=34,
+                  doc="fraction bits of the internal position accumulator [steps]"),
         ], "Hardware parameters the host reads to adapt"),
         _reg("CLK_HZ", 0x00C, R, [Field("hz", 0, 32, reset=50_000_000, doc="[Hz]")],
              "Core clock frequency [Hz]"),
@@ -414,7 +418,6 @@ def _global_block(axes: int) -> list[Register]:
             Field("start", 0, 1, doc="begin executing queued records"),
             Field("stop", 1, 1, doc="controlled stop at STOP_DECEL"),
             Field("abort", 2, 1, doc="immediate stop and FIFO flush"),
-            Field("fifo_flush", 3, 1, doc="discard queued records"),
         ], "Motion commands (strobes)"),
         _reg("STATUS", 0x014, R, [
             Field("state", 0, 2, doc="motion state",
@@ -436,10 +439,10 @@ def _global_block(axes: int) -> list[Register]:
              "Per fault source: 0 = immediate stop, 1 = controlled stop"),
         _reg("IRQ_ENABLE", 0x024, RW, _flags(tuple(irq)), "Interrupt enable, one bit per source"),
         _reg("IRQ_STATUS", 0x028, R, _flags(tuple(irq)), "Pending interrupt sources"),
-        _reg("FIFO_LEVEL", 0x02C, R, [Field("words", 0, 16, doc="queued [words]")],
-             "Segment FIFO fill level"),
-        _reg("FIFO_LOW_WATER", 0x030, RW, [Field("words", 0, 16, reset=64,
-             doc="fifo_low when the level falls below [words]")], "FIFO low-water mark"),
+        _reg("FIFO_LEVEL", 0x02C, R, [Field("records", 0, 16, doc="queued [records]")],
+             "Segment FIFO fill level (whole records only)"),
+        _reg("FIFO_LOW_WATER", 0x030, RW, [Field("records", 0, 16, reset=32,
+             doc="fifo_low when the level falls below [records]")], "FIFO low-water mark"),
         _reg("SEG_DATA", 0x034, WS, [Field("word", 0, 32, doc="segment record word")],
              "Push one word of a segment record into the FIFO"),
         _reg("SEG_DONE", 0x038, R, [Field("records", 0, 32, doc="[records]")],
@@ -454,7 +457,9 @@ def _global_block(axes: int) -> list[Register]:
              "Conditioned input levels (1 = active)"),
         _reg("INPUT_POLARITY", 0x050, RW, _per_axis_fields(
             axes, {"estop": 1, "material": 0, "limit": all_axes},
-            {k: v + ": 1 = active-low" for k, v in input_docs.items()}),
+            {**{k: v + ": 1 = active-low" for k, v in input_docs.items()},
+             "estop": "E-stop: always active-low, hard-wired (a broken wire must stop)"},
+            estop_access=Access.R),
              "Input polarity; active-low by default where a broken wire must read as a fault"),
         _reg("DEBOUNCE", 0x054, RW, [Field("cycles", 0, 24, reset=100,
              doc="[clock cycles] a level must be stable before it is accepted")],
@@ -489,18 +494,27 @@ def _axis_block(axis: int) -> list[Register]:
         timing("STEP_SPACE", 0x10, 10, "Minimum step low time"),
         timing("DIR_SETUP", 0x14, 20, "Direction setup before a step edge"),
         timing("DIR_HOLD", 0x18, 20, "Direction hold after a step edge"),
-        *_wide(p + "JOG_VEL", base + 0x1C, RW, "Jog target velocity", signed=True, axis=axis),
-        *_wide(p + "JOG_ACCEL", base + 0x24, RW, "Jog acceleration limit", axis=axis),
-        *_wide(p + "JOG_JERK", base + 0x2C, RW, "Jog jerk limit, 0 = trapezoid", axis=axis),
-        *_wide(p + "STOP_DECEL", base + 0x34, RW, "Controlled-stop deceleration", axis=axis),
-        *_wide(p + "VMAX", base + 0x3C, RW,
-               "Largest velocity magnitude accepted (beyond: bad_value)", axis=axis),
-        _reg(p + "AXIS_CTRL", base + 0x44, WS, [
+        _reg(p + "JOG_VEL", base + 0x1C, RW, [Field("value", 0, 32, signed=True,
+             doc="[steps/tick] format VELOCITY (sw.formats), 22 fraction bits")],
+             "Jog target velocity (beyond VMAX: refused at jog_start, bad_value)", axis=axis),
+        _reg(p + "JOG_ACCEL", base + 0x20, RW, [Field("value", 0, 32,
+             doc="[steps/tick^2] format ACCEL, 28 fraction bits; 0 = no limit")],
+             "Jog acceleration limit", axis=axis),
+        _reg(p + "JOG_JERK", base + 0x24, RW, [Field("value", 0, 32,
+             doc="[steps/tick^3] format JERK, 34 fraction bits; 0 = trapezoid")],
+             "Jog jerk limit", axis=axis),
+        _reg(p + "STOP_DECEL", base + 0x28, RW, [Field("value", 0, 32,
+             doc="[steps/tick^2] format ACCEL; 0 = stop within one tick")],
+             "Controlled-stop deceleration", axis=axis),
+        _reg(p + "VMAX", base + 0x2C, RW, [Field("value", 0, 32,
+             doc="[steps/tick] format VMAX, 22 fraction bits; reset 0: nothing moves until set")],
+             "Largest |velocity increment| accepted (records and jogs beyond it: bad_value)",
+             axis=axis),
+        _reg(p + "AXIS_CTRL", base + 0x30, WS, [
             Field("jog_start", 0, 1, doc="start jogging toward JOG_VEL"),
-            Field("jog_stop", 1, 1, doc="ramp down to zero at STOP_DECEL"),
-            Field("zero_pos", 2, 1, doc="set POS to 0 (only while idle)"),
+            Field("jog_stop", 1, 1, doc="ramp the jog target to zero"),
         ], "Axis commands (strobes)", axis=axis),
-        _reg(p + "AXIS_STATUS", base + 0x48, R, [
+        _reg(p + "AXIS_STATUS", base + 0x34, R, [
             Field("moving", 0, 1, doc="velocity non-zero"),
             Field("dir", 1, 1, doc="direction output"),
             Field("limit_min", 2, 1, doc="min limit active"),

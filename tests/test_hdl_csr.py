@@ -199,18 +199,24 @@ def test_64_bit_reads_are_atomic() -> None:
 
 
 def test_64_bit_rw_writes_commit_on_hi() -> None:
+    # The core's map has no RW pair (every host-written quantity fits 32 bits): use a custom one.
+    regmap = RegisterMap([
+        Register("P_LO", 0x0, Access.RW, (Field("value", 0, 32),), wide="P", half=0),
+        Register("P_HI", 0x4, Access.RW, (Field("value", 0, 32, signed=True),), wide="P",
+                 half=1),
+    ], axes=1)
+
     async def tb(ctx, dut, bus: Bus) -> None:
-        lo = REGMAP.by_name("AXIS0_JOG_VEL_LO").offset
-        assert await bus.write(lo, 0x1234_5678)
-        assert ctx.get(dut.axis0_jog_vel.value) == 0, "LO took effect before HI was written"
-        assert await bus.write(lo + 4, 0xFFFF_FFFF)
-        value = ctx.get(dut.axis0_jog_vel.value)
-        want = REGMAP.wide["AXIS0_JOG_VEL"].join(0x1234_5678, 0xFFFF_FFFF)
-        assert value == want, f"JOG_VEL {value}, expected {want}"
-        data, _ = await bus.read(lo)
+        assert await bus.write(0x0, 0x1234_5678)
+        assert ctx.get(dut.p.value) == 0, "LO took effect before HI was written"
+        assert await bus.write(0x4, 0xFFFF_FFFF)
+        value = ctx.get(dut.p.value)
+        want = regmap.wide["P"].join(0x1234_5678, 0xFFFF_FFFF)
+        assert value == want, f"P {value}, expected {want}"
+        data, _ = await bus.read(0x0)
         assert data == 0x1234_5678, hex(data)
 
-    run(tb)
+    run(tb, regmap=regmap)
 
 
 def test_random_transactions_match_the_model() -> None:

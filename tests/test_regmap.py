@@ -40,7 +40,7 @@ def test_step_timing_resets_are_safe_nonzero() -> None:
 
 def test_axis_blocks_at_stride() -> None:
     for axis in range(4):
-        for name in ("POS", "VEL_LO", "AXIS_CTRL", "AXIS_STATUS", "VMAX_HI"):
+        for name in ("POS", "VEL_LO", "AXIS_CTRL", "AXIS_STATUS", "VMAX"):
             off0 = REGMAP.axis(0, name).offset
             assert REGMAP.axis(axis, name).offset == off0 + axis * AXIS_STRIDE
         regs = [r for r in REGMAP if r.axis == axis]
@@ -102,14 +102,14 @@ def test_pack_errors_name_register_field_value_and_range() -> None:
 
 
 def test_wide_values_split_and_join() -> None:
-    jog = REGMAP.wide["AXIS0_JOG_VEL"]
-    assert jog.signed and jog.access is Access.RW
-    assert jog.split(-1) == (0xFFFF_FFFF, 0xFFFF_FFFF)
-    assert jog.join(0xFFFF_FFFF, 0xFFFF_FFFF) == -1
-    assert jog.split(0x1234_5678_9ABC_DEF0) == (0x9ABC_DEF0, 0x1234_5678)
-    with pytest.raises(RegMapError, match=r"AXIS0_JOG_VEL must be an integer in "
+    vel = REGMAP.wide["AXIS0_VEL"]
+    assert vel.signed and vel.access is Access.R
+    assert vel.split(-1) == (0xFFFF_FFFF, 0xFFFF_FFFF)
+    assert vel.join(0xFFFF_FFFF, 0xFFFF_FFFF) == -1
+    assert vel.split(0x1234_5678_9ABC_DEF0) == (0x9ABC_DEF0, 0x1234_5678)
+    with pytest.raises(RegMapError, match=r"AXIS0_VEL must be an integer in "
                                           r"-9223372036854775808\.\.9223372036854775807"):
-        jog.split(1 << 63)
+        vel.split(1 << 63)
     ticks = REGMAP.wide["TICKS"]
     assert not ticks.signed and ticks.access is Access.R
     assert ticks.join(1, 2) == (2 << 32) | 1

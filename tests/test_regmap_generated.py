@@ -36,7 +36,7 @@ def test_json_round_trips_the_map() -> None:
     by_name = {r["name"]: r for r in data["registers"]}
     assert by_name["ID"]["reset"] == 0x504B4D43
     assert by_name["AXIS2_STEP_LEN"]["offset"] == 0x100 + 2 * 0x80 + 0x0C
-    assert {w["name"] for w in data["wide"]} >= {"TICKS", "AXIS3_VMAX"}
+    assert {w["name"] for w in data["wide"]} >= {"TICKS", "AXIS3_VEL"}
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
@@ -47,7 +47,7 @@ def test_c_header_compiles_and_agrees_with_the_map(tmp_path: Path) -> None:
         "PKM_ID_RESET": REGMAP.by_name("ID").reset,
         "PKM_FAULT_OFFSET": REGMAP.by_name("FAULT").offset,
         "PKM_AXIS_POS(3)": REGMAP.by_name("AXIS3_POS").offset,
-        "PKM_AXIS_JOG_VEL_HI(1)": REGMAP.by_name("AXIS1_JOG_VEL_HI").offset,
+        "PKM_AXIS_VEL_HI(1)": REGMAP.by_name("AXIS1_VEL_HI").offset,
         "PKM_AXIS_DIR_HOLD_RESET": 20,
         "PKM_INPUTS_LIMIT_MAX_MASK": REGMAP.by_name("INPUTS").field("limit_max").mask,
         "PKM_STATUS_STATE_STOPPING": 3,
