@@ -19,10 +19,11 @@ things, each against one cause of the stall:
    but never below the floors (second entries of ``pc_range`` / ``pm_range``): the strong
    individuals keep breeding.
 5. **Local refinement of the elite.** Each generation also samples ``n_local`` shapes from a
-   Gaussian around the elite whose covariance is learnt from successful steps (a small
-   (1+λ) evolution strategy with the one-fifth success rule and a rank-one covariance update),
-   which walks the narrow valley where several velocity / acceleration / jerk limits are active
-   at once.
+   CMA-ES (Hansen's (μ/μ_w, λ) with default constants) whose mean starts at the elite and is
+   moved to any better shape the GA finds. Its learnt covariance walks the narrow valley where
+   several velocity / acceleration / jerk limits bind at once, which isotropic mutation only
+   crawls along. On the paper's case this and the repair carry the result (ablation in
+   ``docs/ga.md``); 2–4 change nothing measurable there and are kept for multi-modal jobs.
 
 Each generation costs one ``feasible_total`` call on ``pop_size + n_local`` rows; the last call
 is cut to whatever budget remains. The returned durations are the best shape scaled to its
@@ -273,6 +274,7 @@ def plan_ga_plus(
     ev = BudgetedEvaluator(problem, budget, progress)
     lo, hi = (np.asarray(b, dtype=float) for b in problem.h_bounds())
     n_seg = int(problem.n_segments)
+
     def fresh(n: int) -> np.ndarray:
         return _center(np.log(rng.uniform(lo, hi, size=(n, n_seg))))
 
