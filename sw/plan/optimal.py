@@ -79,7 +79,7 @@ def plan_optimal(
     budget: int = 20_000,
     progress: Progress | None = None,
     n_random: int = N_RANDOM_STARTS,
-    maxiter: int = 300,
+    maxiter: int = 100,
 ) -> PlannerOutput:
     """Deterministic minimum-time durations for ``problem`` (see the module docstring).
 
@@ -136,7 +136,7 @@ def plan_optimal(
 
         res = minimize(
             objective, best_h, method="Nelder-Mead",
-            options={"maxfev": 400, "xatol": 1e-10, "fatol": 1e-10, "adaptive": True},
+            options={"maxfev": 300, "xatol": 1e-10, "fatol": 1e-10, "adaptive": True},
         )
         if res.fun < best_t:
             best_t, best_h = float(res.fun), np.abs(res.x)
