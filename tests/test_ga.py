@@ -80,3 +80,26 @@ def test_paper_case_improves_on_random_and_respects_the_optimum() -> None:
     assert T_STAR_SYNC_S * (1 - 1e-4) <= total <= 1.05 * T_STAR_SYNC_S, (
         f"ga total {total:.4f} s, T* {T_STAR_SYNC_S} s (best of the first generation {first:.3f})"
     )
+
+
+class _Recorder:
+    """A progress sink that remembers what it was told."""
+
+    def __init__(self) -> None:
+        self.updates: list[tuple[int, int]] = []
+        self.closed = False
+
+    def update(self, done: int, total: int) -> None:
+        self.updates.append((done, total))
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_progress_reports_evaluations_spent() -> None:
+    rec = _Recorder()
+    out = plan_ga(random_problem(2), seed=0, budget=600, progress=rec)
+    done = [d for d, _ in rec.updates]
+    assert rec.updates and all(t == 600 for _, t in rec.updates), rec.updates[:5]
+    assert done == sorted(done) and done[-1] == out.evaluations, (done[-3:], out.evaluations)
+    assert rec.closed

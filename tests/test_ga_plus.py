@@ -157,3 +157,26 @@ def test_paper_case_five_seeds(mode: str) -> None:
     assert totals.mean() <= 1.01 * t_star, summary
     assert totals.min() <= 1.005 * t_star, summary
     assert walls.max() <= 2.0, summary
+
+
+class _Recorder:
+    """A progress sink that remembers what it was told."""
+
+    def __init__(self) -> None:
+        self.updates: list[tuple[int, int]] = []
+        self.closed = False
+
+    def update(self, done: int, total: int) -> None:
+        self.updates.append((done, total))
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_progress_reports_evaluations_spent() -> None:
+    rec = _Recorder()
+    out = plan_ga_plus(random_problem(2), seed=0, budget=600, progress=rec)
+    done = [d for d, _ in rec.updates]
+    assert rec.updates and all(t == 600 for _, t in rec.updates), rec.updates[:5]
+    assert done == sorted(done) and done[-1] == out.evaluations, (done[-3:], out.evaluations)
+    assert rec.closed

@@ -172,3 +172,26 @@ def test_paper_case_collapses_as_documented() -> None:
         f"final Pc {n['final_pc_mean']:.3f} (Pc3 = 0.3), Pm {n['final_pm_mean']:.4f} (Pm2 = 0.01)"
     )
     assert total > 1.02 * T_STAR_SYNC_S, f"faithful GA reached {total} s: the stall is gone?"
+
+
+class _Recorder:
+    """A progress sink that remembers what it was told."""
+
+    def __init__(self) -> None:
+        self.updates: list[tuple[int, int]] = []
+        self.closed = False
+
+    def update(self, done: int, total: int) -> None:
+        self.updates.append((done, total))
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_progress_reports_evaluations_spent() -> None:
+    rec = _Recorder()
+    out = plan_paper_ga(random_problem(2), seed=0, budget=600, progress=rec)
+    done = [d for d, _ in rec.updates]
+    assert rec.updates and all(t == 600 for _, t in rec.updates), rec.updates[:5]
+    assert done == sorted(done) and done[-1] == out.evaluations, (done[-3:], out.evaluations)
+    assert rec.closed
