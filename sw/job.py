@@ -16,6 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from sw.plan import PLANNERS
+from sw.spline import MODELS
+
 __all__ = [
     "KINDS",
     "MODES",
@@ -33,8 +36,8 @@ KINDS = ("stop", "via")
 """Waypoint kinds: ``stop`` (v = a = 0 there) or ``via`` (passed at speed)."""
 MODES = ("sync", "per-axis")
 """Planning modes: one common set of segment times, or each axis alone (the paper's layout)."""
-_METHODS = ("baseline", "ga", "paper-ga", "ga+", "optimal", "jerk-optimal")
-_MODELS = ("bspline", "paper-literal")
+_METHODS = tuple(PLANNERS)
+_MODELS = MODELS
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -274,7 +277,11 @@ def _program(ctx: _Ctx, data: Any, axes: tuple[Axis, ...]) -> Program:
             raise ctx.fail(f"{f}.kind", kind, "'stop' (the first and last waypoints stop)")
         rows.append(row)
         kinds.append(kind)
-    return Program(np.array(rows, dtype=float), tuple(kinds))
+    q = np.array(rows, dtype=float)
+    if np.all(q == q[0]):
+        raise ctx.fail("waypoints", f"{len(rows)} identical points",
+                       "a program that moves at least one axis")
+    return Program(q, tuple(kinds))
 
 
 def _planner(ctx: _Ctx, data: Any) -> PlannerOptions:

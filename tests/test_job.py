@@ -138,3 +138,22 @@ def test_defaults_and_kinds() -> None:
     assert job.planner.method == "optimal" and job.planner.budget == 20000
     assert job.program.kinds[0] == "stop" and job.program.kinds[3] == "stop"
     assert job.program.kinds[1] == "via"
+
+
+def test_a_program_that_never_moves_is_refused() -> None:
+    data = _seed_data()
+    for point in data["waypoints"]:
+        point.update(x=1.0, y=2.0, z=3.0, r=4.0)
+    with pytest.raises(JobError, match=r"still\.toml: waypoints must be a program that moves"):
+        parse_job(data, "still.toml")
+
+
+def test_per_axis_skips_an_axis_that_never_moves() -> None:
+    from sw.plan.run import problems_for
+
+    data = _seed_data()
+    for point in data["waypoints"]:
+        point["r"] = 5.0
+    job = parse_job(data, "fixed_r.toml")
+    names = [p.axis_names for p in problems_for(job, "per-axis", "bspline", None)]
+    assert names == [["x"], ["y"], ["z"]], names

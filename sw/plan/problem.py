@@ -104,6 +104,8 @@ class PlanProblem:
             q = q[:, None]
         if q.ndim != 2 or q.shape[0] < 2 or not np.all(np.isfinite(q)):
             raise ValueError(f"Waypoints must be finite, shape (n_points >= 2, n_axes), not {q!r}")
+        if np.all(q == q[0]):
+            raise ValueError("Waypoints must move at least one axis; these never move")
         self.waypoints = q
         self.n_axes = q.shape[1]
         self.n_segments = q.shape[0] - 1

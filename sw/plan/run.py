@@ -28,14 +28,19 @@ __all__ = ["align_to_ticks", "feasible_durations", "plan_job", "plan_problem", "
 
 
 def problems_for(job: Job, mode: str, model: str, budget: int | None) -> list[PlanProblem]:
-    """One problem over all axes (``sync``) or one per axis (``per-axis``)."""
+    """One problem over all axes (``sync``) or one per moving axis (``per-axis``).
+
+    In per-axis mode an axis that never moves has nothing to plan (its minimum time is 0) and
+    gets no problem.
+    """
     if mode not in MODES:
         raise ValueError(f"Mode must be one of {', '.join(MODES)}, not {mode!r}")
     full = PlanProblem(job.program.waypoints, job.vmax, job.amax, job.jmax, model, budget,
                        job.axis_names)
     if mode == "sync":
         return [full]
-    return [full.axis(i) for i in range(full.n_axes)]
+    moving = np.ptp(full.waypoints, axis=0) > 0
+    return [full.axis(i) for i in range(full.n_axes) if moving[i]]
 
 
 def _check(problem: PlanProblem, h: np.ndarray) -> tuple[PiecewiseCubic, np.ndarray]:
