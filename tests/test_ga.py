@@ -103,3 +103,14 @@ def test_progress_reports_evaluations_spent() -> None:
     assert rec.updates and all(t == 600 for _, t in rec.updates), rec.updates[:5]
     assert done == sorted(done) and done[-1] == out.evaluations, (done[-3:], out.evaluations)
     assert rec.closed
+
+
+def test_bad_search_box_is_named() -> None:
+    class Broken:
+        n_segments = 2
+
+        def h_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+            return np.array([0.0, 1.0]), np.array([1.0, 2.0])
+
+    with pytest.raises(ValueError, match=r"0 < low ≤ high .* low=array\(\[0\., 1\.\]\)"):
+        plan_ga(Broken(), seed=0, budget=10)

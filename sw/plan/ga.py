@@ -29,6 +29,7 @@ from sw.plan.ga_common import (
     check_planner_args,
     diversity,
     finite_or_nan,
+    search_box,
 )
 from sw.plan.problem import BudgetExhausted, PlannerOutput
 
@@ -127,7 +128,7 @@ def plan_ga(
     p = params or GAParams()
     rng = np.random.default_rng(seed)
     ev = BudgetedEvaluator(problem, budget, progress)
-    lo, hi = (np.asarray(b, dtype=float) for b in problem.h_bounds())
+    lo, hi = search_box(problem)
     n_seg = int(problem.n_segments)
     span = hi - lo
     pm = p.pm if p.pm is not None else 1.0 / n_seg

@@ -27,6 +27,7 @@ __all__ = [
     "mutation_probability",
     "n_unique",
     "paper_fitness",
+    "search_box",
     "survivors",
 ]
 
@@ -40,6 +41,19 @@ def check_planner_args(problem: Any, seed: object, budget: object) -> None:
     n = getattr(problem, "n_segments", None)
     if not isinstance(n, int | np.integer) or n < 1:
         raise ValueError(f"Problem n_segments must be a positive integer, not {n!r}")
+
+
+def search_box(problem: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``problem.h_bounds()`` as float arrays [s], checked: ``0 < low ≤ high``, finite."""
+    lo, hi = (np.asarray(b, dtype=float) for b in problem.h_bounds())
+    n = int(problem.n_segments)
+    if lo.shape != (n,) or hi.shape != (n,):
+        raise ValueError(f"h_bounds must be two arrays of shape ({n},), not {lo.shape} and "
+                         f"{hi.shape}")
+    if not (np.all(np.isfinite(lo) & np.isfinite(hi)) and np.all(lo > 0) and np.all(hi >= lo)):
+        raise ValueError(f"h_bounds must be finite with 0 < low ≤ high [s], not low={lo!r}, "
+                         f"high={hi!r}")
+    return lo, hi
 
 
 class BudgetedEvaluator:

@@ -38,7 +38,13 @@ from typing import Any
 
 import numpy as np
 
-from sw.plan.ga_common import BudgetedEvaluator, Progress, check_planner_args, diversity
+from sw.plan.ga_common import (
+    BudgetedEvaluator,
+    Progress,
+    check_planner_args,
+    diversity,
+    search_box,
+)
 from sw.plan.problem import BudgetExhausted, PlannerOutput
 
 __all__ = ["GAPlusParams", "plan_ga_plus", "unique_best_first"]
@@ -272,7 +278,7 @@ def plan_ga_plus(
     p = params or GAPlusParams()
     rng = np.random.default_rng(seed)
     ev = BudgetedEvaluator(problem, budget, progress)
-    lo, hi = (np.asarray(b, dtype=float) for b in problem.h_bounds())
+    lo, hi = search_box(problem)
     n_seg = int(problem.n_segments)
 
     def fresh(n: int) -> np.ndarray:

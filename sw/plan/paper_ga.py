@@ -52,6 +52,7 @@ from sw.plan.ga_common import (
     mutation_probability,
     n_unique,
     paper_fitness,
+    search_box,
     survivors,
 )
 from sw.plan.problem import BudgetExhausted, PlannerOutput
@@ -146,7 +147,7 @@ def plan_paper_ga(
     p = params or PaperGAParams()
     rng = np.random.default_rng(seed)
     ev = BudgetedEvaluator(problem, budget, progress)
-    lo, hi = (np.asarray(b, dtype=float) for b in problem.h_bounds())
+    lo, hi = search_box(problem)
     n_seg = int(problem.n_segments)
     f_inf = 1.0 / float(hi.sum())
     high = np.array(high_positions(hi))
