@@ -42,6 +42,14 @@ def test_plan_json_per_axis(capsys) -> None:
         assert r["total_s"] <= 1.0005 * target, (r["axes"], r["total_s"], target)
 
 
+def test_plan_tick_alignment(capsys) -> None:
+    out = _json(capsys, ["plan", "--method", "optimal", "--tick-hz", "250", "--json"])
+    (res,) = out["results"]
+    ticks = [h * 250 for h in res["segment_s"]]
+    assert all(abs(t - round(t)) < 1e-6 for t in ticks), ticks
+    assert res["feasible"] and res["total_s"] <= T_STAR_SYNC + 7 / 250 + 0.01, res["total_s"]
+
+
 def test_plan_table_and_plots(capsys, tmp_path: Path) -> None:
     assert main(["plan", "--method", "baseline", "--out", str(tmp_path)]) == 0
     text = capsys.readouterr().out

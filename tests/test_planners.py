@@ -106,6 +106,18 @@ def test_tick_alignment(tick_hz: float) -> None:
     assert h.sum() <= res.total_s + 7 / tick_hz * 1.5 + 0.01 * res.total_s, (h.sum(), res.total_s)
 
 
+def test_tick_alignment_accepts_a_job() -> None:
+    from pathlib import Path
+
+    from sw.job import load_job
+
+    job = load_job(Path(__file__).resolve().parent.parent / "sim/jobs/seed.toml")
+    h = align_to_ticks(job, np.ones(7), 100.0)
+    assert np.allclose(h * 100, np.round(h * 100), atol=1e-9) and np.all(h >= 1.0), h
+    with pytest.raises(ValueError, match="Tick rate must be a positive number"):
+        align_to_ticks(job, np.ones(7), 0.0)
+
+
 def test_feasible_durations_scales_any_shape() -> None:
     problem = _paper_problem()
     h = feasible_durations(problem, np.ones(7))

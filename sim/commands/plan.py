@@ -28,6 +28,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive number, not {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number, not {text!r}")
+    return value
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -49,6 +59,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--model", choices=list(MODELS), help="trajectory model (default: the job's)")
     p.add_argument("--seed", type=_seed, help="random seed (default: the job's)")
     p.add_argument("--budget", type=_positive_int, help="fitness evaluations (default: the job's)")
+    p.add_argument("--tick-hz", type=_positive_float, metavar="HZ",
+                   help="round every segment up to whole ticks of this rate, still feasible")
     p.add_argument("--out", type=Path, help="write PNG plots into this directory")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=run)
@@ -65,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     if method == "jerk-optimal" and model != "bspline":
         raise CommandError("--model does not apply to jerk-optimal (it builds its own pieces)")
     results = plan_job(job, method, mode, seed=args.seed, budget=args.budget, model=model,
-                       show_progress=not args.json or sys.stderr.isatty())
+                       show_progress=not args.json or sys.stderr.isatty(), tick_hz=args.tick_hz)
     if args.out is not None:
         lim = np.stack([job.vmax, job.amax, job.jmax], axis=-1)
         from sim.report_plan import write_plan_report
@@ -75,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({
             "job": job.source, "method": method, "mode": mode, "model": model,
+            "tick_hz": args.tick_hz,
             "results": [r.to_json() for r in results],
         }))
         return 0

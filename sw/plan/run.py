@@ -66,7 +66,9 @@ def feasible_durations(problem: PlanProblem, shape: np.ndarray) -> np.ndarray:
     raise RuntimeError(f"Could not scale durations {h!r} to feasibility; ratios {ratios!r}")
 
 
-def align_to_ticks(problem: PlanProblem, durations: np.ndarray, tick_hz: float) -> np.ndarray:
+def align_to_ticks(
+    problem: PlanProblem | Job, durations: np.ndarray, tick_hz: float
+) -> np.ndarray:
     """Round every h_i up to a whole number of ticks, keeping the trajectory feasible.
 
     Rounding up can still break a limit (the shape changes), so when it does the original
@@ -75,7 +77,9 @@ def align_to_ticks(problem: PlanProblem, durations: np.ndarray, tick_hz: float) 
 
     Parameters
     ----------
-    problem : PlanProblem
+    problem : PlanProblem or Job
+        The problem the durations belong to; a job means its synchronised problem (all axes,
+        its model).
     durations : ndarray, shape (n_segments,)
         Segment durations [s].
     tick_hz : float
@@ -88,6 +92,8 @@ def align_to_ticks(problem: PlanProblem, durations: np.ndarray, tick_hz: float) 
     """
     if not (isinstance(tick_hz, int | float) and math.isfinite(tick_hz) and tick_hz > 0):
         raise ValueError(f"Tick rate must be a positive number [Hz], not {tick_hz!r}")
+    if isinstance(problem, Job):
+        problem = problems_for(problem, "sync", problem.planner.model, None)[0]
     h0 = np.asarray(durations, dtype=float)
     scale = 1.0
     for _ in range(60):
