@@ -4,7 +4,8 @@ For every registered method whose module exists (missing ones are listed with a 
 ``sync`` and ``per-axis`` mode, 5 seeds at the default budget: mean / best / worst total, the
 ratio to T* (the ``optimal`` planner's result, itself checked against the published T*),
 feasible count, mean evaluations and mean wall time per run. Writes ``build/bench/plan.json``
-and convergence plots (seed 1, best and mean per generation) ``build/bench/plan_convergence_*.png``.
+and GA convergence plots (first seed, best and mean per generation, one file per case:
+``build/bench/plan_convergence_{sync,x,y,z,r}.png``).
 Methods that build their own trajectory (``jerk-optimal``) run once (seed 1) in a subprocess
 through ``packmotion plan --json`` with a timeout, so a crash or a hang there is reported in the
 table instead of ending the benchmark. Run alone with ``python -m bench plan``.
@@ -29,6 +30,8 @@ from sw.plan.run import plan_job
 __all__ = ["PUBLISHED_T_STAR", "run"]
 
 SEEDS = (1, 2, 3, 4, 5)
+GA_METHODS = ("ga", "paper-ga", "ga+")
+"""Methods whose per-generation history is plotted."""
 MODES = ("sync", "per-axis")
 PUBLISHED_T_STAR = {"sync": 17.5984, "x": 9.7527, "y": 10.1113, "z": 15.5465}
 """Known optima of the default model (SEED.md); the r axis is ours and has none published."""
@@ -85,7 +88,7 @@ def run(
             t_star[_case(mode, r.axes)] = r.total_s
     rows: list[dict[str, Any]] = []
     missing: dict[str, str] = {}
-    histories: dict[str, dict[str, list]] = {m: {} for m in MODES}
+    histories: dict[str, dict[str, list]] = {}  # case → method → history
     for method in methods:
         try:
             get_planner(method)
@@ -101,8 +104,8 @@ def run(
                                plan_job(job, method, mode, seed=seed, show_progress=False))
                     for r in results:
                         per_case.setdefault(_case(mode, r.axes), []).append(r)
-                        if not isolated and seed == seeds[0] and len(r.history) > 1:
-                            histories[mode][f"{method} {_case(mode, r.axes)}"] = r.history
+                        if method in GA_METHODS and seed == seeds[0] and len(r.history) > 1:
+                            histories.setdefault(_case(mode, r.axes), {})[method] = r.history
             except Exception as exc:  # a broken planner is reported, not fatal
                 missing[f"{method} {mode}"] = f"failed: {type(exc).__name__}: {exc}"
                 continue
@@ -118,11 +121,10 @@ def run(
     try:
         from sim.report_plan import plot_convergence
 
-        for mode, hist in histories.items():
-            if hist:
-                ref = t_star["sync"] if mode == "sync" else None
-                plot_convergence(hist, out_dir / f"plan_convergence_{mode}.png", ref,
-                                 title=f"convergence, {mode}, seed {seeds[0]}")
+        for case, hist in histories.items():
+            label = "sync, all axes" if case == "sync" else f"per-axis, axis {case}"
+            plot_convergence(hist, out_dir / f"plan_convergence_{case}.png", t_star[case],
+                             title=f"convergence on the paper's case, {label}, seed {seeds[0]}")
     except Exception as exc:  # plots are a bonus; the table is the result
         print(f"(convergence plots skipped: {exc})", file=sys.stderr)
     print(f"wrote {path}")

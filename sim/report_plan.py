@@ -89,6 +89,7 @@ def plot_convergence(
     ``reference_s`` (e.g. the optimum T*) is drawn as a dashed line.
     """
     fig, ax = plt.subplots(figsize=(7, 4.5))
+    firsts, lows = [], []
     for k, (name, hist) in enumerate(histories.items()):
         if not hist:
             continue
@@ -97,6 +98,14 @@ def plot_convergence(
         ax.plot(gen, h[:, 0], color=f"C{k}", lw=1.5, label=f"{name} best")
         mean = np.where(np.isfinite(h[:, 1]), h[:, 1], np.nan)
         ax.plot(gen, mean, color=f"C{k}", lw=0.8, ls=":", label=f"{name} mean")
+        finite = h[np.isfinite(h[:, 0]), 0]  # no feasible individual yet: inf
+        if finite.size:
+            firsts.append(float(finite[0]))
+            lows.append(float(finite.min()))
+    if firsts:
+        # the means of restarting GAs spike far above; keep the best curves readable
+        low = min([*lows, reference_s or np.inf])
+        ax.set_ylim(0.98 * low, 1.1 * max(firsts))
     if reference_s is not None:
         ax.axhline(reference_s, color="k", ls="--", lw=0.8, label=f"T* = {reference_s:.4f} s")
     ax.set_xlabel("generation / iteration")
