@@ -13,7 +13,7 @@ planning is one problem per axis (:meth:`PlanProblem.axis`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -21,6 +21,9 @@ from sw.bounds import rest_to_rest_va
 from sw.check import limit_ratios, piece_maxima, required_scale
 from sw.spline import DEFAULT_MODEL, MODELS, batch_coefficients, build_trajectory
 from sw.trajectory import PiecewiseCubic
+
+if TYPE_CHECKING:
+    from sw.job import Job
 
 __all__ = ["DEFAULT_BUDGET", "BudgetExhausted", "PlanProblem", "PlannerOutput", "Progress"]
 
@@ -126,6 +129,15 @@ class PlanProblem:
             list(axis_names) if axis_names else [f"axis{i}" for i in range(self.n_axes)]
         )
         self.evaluations = 0
+
+    @classmethod
+    def from_job(
+        cls, job: Job, model: str | None = None, budget: int | None = None
+    ) -> PlanProblem:
+        """The synchronised problem of a :class:`~sw.job.Job` (all axes; ``model`` defaults to
+        the job's). Use :meth:`axis` for the per-axis problems."""
+        return cls(job.program.waypoints, job.vmax, job.amax, job.jmax,
+                   model or job.planner.model, budget, job.axis_names)
 
     # -- sub-problems -------------------------------------------------------------------------
     def axis(self, index: int) -> PlanProblem:

@@ -35,8 +35,7 @@ def problems_for(job: Job, mode: str, model: str, budget: int | None) -> list[Pl
     """
     if mode not in MODES:
         raise ValueError(f"Mode must be one of {', '.join(MODES)}, not {mode!r}")
-    full = PlanProblem(job.program.waypoints, job.vmax, job.amax, job.jmax, model, budget,
-                       job.axis_names)
+    full = PlanProblem.from_job(job, model, budget)
     if mode == "sync":
         return [full]
     moving = np.ptp(full.waypoints, axis=0) > 0
