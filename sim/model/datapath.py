@@ -19,6 +19,7 @@ closed-form crossings (:mod:`sim.model.stepgen`).
 from __future__ import annotations
 
 import bisect
+import heapq
 from collections import defaultdict
 from collections.abc import Sequence
 
@@ -74,6 +75,7 @@ class DatapathModel:
         self.W = record_words(axes)
         self.now = 0  # every cycle < now is processed
         self.inputs: dict[int, dict] = defaultdict(dict)
+        self._input_heap: list[int] = []  # cycles with inputs, for the next-event search
         self.params = {(p, a): _Timeline() for p in PARAMS for a in range(axes)}
         self.levels = {("kill", None): _Timeline(), ("stop_request", None): _Timeline()}
         for a in range(axes):
@@ -118,7 +120,7 @@ class DatapathModel:
         if name not in PARAMS:
             raise ValueError(f"Parameter must be one of {PARAMS}, not {name!r}")
         self.params[(name, axis)].set(cycle, int(value))
-        self.inputs[cycle].setdefault("params", True)
+        self._inputs(cycle)["params"] = True
 
     def set_level(self, cycle: int, name: str, value: int, axis: int | None = None) -> None:
         """A level input (kill, stop_request, inhibit_pos/neg per axis) from ``cycle`` on."""
@@ -127,20 +129,25 @@ class DatapathModel:
         if key not in self.levels:
             raise ValueError(f"Level must be one of {LEVELS} (inhibits with an axis), not {name!r}")
         self.levels[key].set(cycle, int(bool(value)))
-        self.inputs[cycle].setdefault("levels", True)
+        self._inputs(cycle)["levels"] = True
 
     def push_word(self, cycle: int, word: int) -> None:
         """``word_stb`` with ``word_data = word`` in ``cycle``."""
         self._check(cycle)
-        self.inputs[cycle]["word"] = int(word) & 0xFFFF_FFFF
+        self._inputs(cycle)["word"] = int(word) & 0xFFFF_FFFF
 
     def strobe(self, cycle: int, name: str, mask: int = 1) -> None:
         """A one-cycle strobe; ``mask`` selects axes (jog_*) or flags (clear_flags)."""
         self._check(cycle)
         if name not in STROBES:
             raise ValueError(f"Strobe must be one of {STROBES}, not {name!r}")
-        d = self.inputs[cycle]
+        d = self._inputs(cycle)
         d[name] = d.get(name, 0) | mask
+
+    def _inputs(self, cycle: int) -> dict:
+        if cycle not in self.inputs:
+            heapq.heappush(self._input_heap, cycle)
+        return self.inputs[cycle]
 
     # ---- per-axis helpers ---------------------------------------------------------------
     def _block(self, c: int) -> bool:
@@ -214,9 +221,11 @@ class DatapathModel:
     def _next_control(self, limit: int) -> int:
         """The next cycle (>= now) the control logic must visit, or ``limit``."""
         cands = [limit]
-        later = [c for c in self.inputs if c >= self.now]
-        if later:
-            cands.append(min(later))
+        heap = self._input_heap
+        while heap and heap[0] not in self.inputs:
+            heapq.heappop(heap)
+        if heap:
+            cands.append(heap[0])
         if self.pf_done is not None:
             cands.append(self.pf_done)
         st = self.state
