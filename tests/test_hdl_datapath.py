@@ -7,6 +7,7 @@ flags and the record count must agree exactly. ``WAVES=1`` writes a VCD under bu
 
 from __future__ import annotations
 
+import itertools
 import os
 import random
 from pathlib import Path
@@ -228,3 +229,28 @@ def test_overflow_refuses_whole_record():
     compare(rtl, model)
     assert model.flags() & 2, "7 records into a depth-4 FIFO must overflow"
     assert model.records_done == 4, model.records_done
+
+
+@pytest.mark.parametrize(("length", "space"), [(1, 1), (10, 10)])
+def test_max_step_rate_all_axes(length, space):
+    """All 4 axes at once at the fastest legal rate for the step timing: one step every
+    ``length + space`` cycles (25 MHz at 50 MHz for 1 + 1; 2.5 MHz for 10 + 10)."""
+    axes, k = 4, 6
+    period = length + space
+    v = (1 << k) / period  # steps/tick
+    script: dict = {}
+    setup_inputs(script, axes=axes, vmax=VMAX.to_int(v),
+                 timing={"step_len": length, "step_space": space, "dir_setup": 1, "dir_hold": 1})
+    n = 4
+    r = SegmentRecord(n, True, tuple(P0.to_int(0.5) for _ in range(axes)),
+                      tuple(D1.to_int(v if a % 2 == 0 else -v) for a in range(axes)),
+                      (0,) * axes, (0,) * axes)
+    c = push(script, 0, [r])
+    script.setdefault(c, []).append(("strobe", "start"))
+    rtl, model = run_both(script, 3 * (n + 2) << k, axes=axes, tick_log2=k, depth=2)
+    compare(rtl, model, axes=axes)
+    for a in range(axes):
+        rises = rtl["rises"][a]
+        assert len(rises) == int(n * v + 0.5), (len(rises), n * v)
+        gaps = {y - x for x, y in itertools.pairwise(rises)}
+        assert gaps == {period}, f"axis {a}: step intervals {sorted(gaps)} != {period} cycles"
