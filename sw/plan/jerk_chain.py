@@ -106,10 +106,23 @@ class SegmentSolver:
 
         After a finite result, :attr:`trajectory` holds the motion (until the next call).
         """
+        self.set_start(p0, v0, a0)
+        return self.solve_to(p1, v1, a1)
+
+    def set_start(self, p0: list[float], v0: list[float], a0: list[float]) -> None:
+        """Set the start state for the following :meth:`solve_to` calls."""
         inp = self._inp
         inp.current_position = p0
         inp.current_velocity = v0
         inp.current_acceleration = a0
+
+    def solve_to(self, p1: list[float], v1: list[float], a1: list[float]) -> float:
+        """Like :meth:`solve`, from the state last given to :meth:`set_start`.
+
+        Setting the start once for many targets saves half of the (Python-side) input copying,
+        which is most of a solve's cost.
+        """
+        inp = self._inp
         inp.target_position = p1
         inp.target_velocity = v1
         inp.target_acceleration = a1

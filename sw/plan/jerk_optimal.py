@@ -27,10 +27,14 @@ from sw.plan.jerk_chain import SegmentSolver, build_chain
 from sw.plan.jerk_search import search_axis, search_sync
 from sw.trajectory import PiecewiseCubic
 
-__all__ = ["SYNC_ITERATIONS", "JerkPlan", "plan_jerk_limited", "plan_jerk_optimal"]
+__all__ = ["SYNC_ITERATIONS", "SYNC_STARTS", "JerkPlan", "plan_jerk_limited", "plan_jerk_optimal"]
 
 SYNC_ITERATIONS = 700
-"""Default DP rounds of the synchronised search (about 2.5 s on the paper's case)."""
+"""Default DP rounds of the synchronised search, all starts and the polish together (about
+520,000 ruckig solves, 2–4 s on the paper's case)."""
+
+SYNC_STARTS = 4
+"""Independent searches from rest before the best one is polished."""
 
 TICK_ITERATIONS = 150
 """DP rounds re-tuning the states once every segment is rounded to whole ticks."""
@@ -166,12 +170,34 @@ def plan_jerk_limited(
         search = "grid DP + local-grid DP"
     else:
         rng = np.random.default_rng(seed)
-        vel, acc, history = search_sync(q, stops, limits, solver, rng, iterations=iterations,
-                                        progress=update)
-        search = f"random-direction DP, {iterations} rounds"
+        # A portfolio: independent searches from rest land in different basins (their results
+        # spread by ~0.5 s on the paper's case), so several short ones and a polish of the
+        # best beat one long search at the same cost.
+        polish = iterations // 7
+        each = (iterations - polish) // SYNC_STARTS
+        best: tuple[np.ndarray, np.ndarray, list[float]] | None = None
+        done = 0
+
+        def tell(i: int, _total: int) -> None:
+            if update is not None:
+                update(done + i, iterations)
+
+        for _ in range(SYNC_STARTS):
+            run = search_sync(q, stops, limits, solver, rng, iterations=each, progress=tell)
+            done += each
+            history += run[2]
+            if best is None or (run[2] and run[2][-1] < best[2][-1]) or not best[2]:
+                best = run
+        assert best is not None
+        vel, acc, hist = search_sync(q, stops, limits, solver, rng,
+                                     iterations=iterations - done, start=best[:2],
+                                     step0=0.05, progress=tell)
+        history += hist
+        search = (f"random-direction DP: {SYNC_STARTS} starts x {each} rounds, "
+                  f"then {iterations - done} polishing the best")
     evaluations = solver.solves
-    notes: dict[str, Any] = {"search": search, "seed": seed, "search_wall_s": 0.0}
-    notes["search_wall_s"] = time.perf_counter() - t0
+    notes: dict[str, Any] = {"search": search, "seed": seed,
+                             "search_wall_s": time.perf_counter() - t0}
     if tick_hz is None:
         chain = build_chain(q, vel, acc, solver)
     else:

@@ -59,8 +59,10 @@ def chain_dp(waypoints: np.ndarray, layers: Sequence[Sequence[State]],
     cost = np.zeros(len(lists[0]))
     back = []
     for k in range(len(lists) - 1):
-        seg = np.array([[solver.solve(q[k], v0, a0, q[k + 1], v1, a1) for v1, a1 in lists[k + 1]]
-                        for v0, a0 in lists[k]])
+        seg = np.empty((len(lists[k]), len(lists[k + 1])))
+        for i, (v0, a0) in enumerate(lists[k]):
+            solver.set_start(q[k], v0, a0)
+            seg[i] = [solver.solve_to(q[k + 1], v1, a1) for v1, a1 in lists[k + 1]]
         total = cost[:, None] + seg
         back.append(np.argmin(total, axis=0))
         cost = total[back[-1], np.arange(total.shape[1])]
