@@ -11,6 +11,7 @@ Environment switches: ``SIM=icarus`` (default) or ``SIM=verilator``; ``WAVES=1``
 from __future__ import annotations
 
 import os
+import re
 import shutil
 from collections.abc import Mapping
 from pathlib import Path
@@ -67,12 +68,53 @@ def write_verilog(component: Any, name: str, path: Path, ports: Any = None) -> P
     return path
 
 
+_PORT = re.compile(r"^\s*(input|output)\s+(?:(?:wire|reg|signed)\s+)*(\[[^\]]+\]\s*)?(\w+)\s*;",
+                   re.MULTILINE)
+
+
+def clocked_wrapper(verilog_text: str, module: str, period_ns: int, clock: str = "clk") -> str:
+    """A wrapper module ``<module>_tb`` that makes its own clock in Verilog.
+
+    A clock driven from Python costs two simulator callbacks a cycle; one made with ``always
+    #(period/2)`` costs none, so long runs are several times faster. The wrapper passes every
+    other port through under the same name, so a testbench reads and writes them as usual (and
+    awaits edges of ``clk``, which is now a signal of the wrapper).
+    """
+    head = verilog_text[verilog_text.index(f"module {module}(") :]
+    head = head[: head.index("endmodule")]
+    ports = _PORT.findall(head)
+    if not ports or period_ns < 2 or period_ns % 2:
+        raise ValueError(f"cannot wrap {module}: ports {ports!r}, period {period_ns!r} ns")
+    decl, conn = [], []
+    for direction, width, pname in ports:
+        width = width.strip()
+        if pname == clock:
+            continue
+        kind = "reg" if direction == "input" else "wire"
+        decl.append(f"  {kind} {width + ' ' if width else ''}{pname};")
+        conn.append(f"    .{pname}({pname})")
+    conn.append(f"    .{clock}({clock})")
+    return "\n".join([
+        "`timescale 1ns/1ps",
+        f"module {module}_tb;",
+        f"  reg {clock} = 1'b0;",
+        f"  always #{period_ns // 2} {clock} = ~{clock};",
+        *decl,
+        f"  {module} dut (",
+        ",\n".join(conn),
+        "  );",
+        "endmodule",
+        "",
+    ])
+
+
 def run_cocotb(
     name: str,
     component: Any,
     test_module: str,
     *,
     toplevel: str = "top",
+    hdl_clock_ns: int | None = None,
     testcase: str | None = None,
     extra_env: Mapping[str, str] | None = None,
     sim: str | None = None,
@@ -82,6 +124,8 @@ def run_cocotb(
 
     ``name`` names the build folder; ``test_module`` is the dotted cocotb module (importable from
     the repository root); ``extra_env`` passes parameters to the cocotb tests (strings).
+    ``hdl_clock_ns``: run the design inside :func:`clocked_wrapper` (toplevel ``<toplevel>_tb``,
+    clock made in Verilog with that period) instead of taking a clock from the testbench.
     Returns the build folder.
     """
     sim = sim or simulator()
@@ -90,17 +134,24 @@ def run_cocotb(
         shutil.rmtree(build_dir)
     build_dir.mkdir(parents=True)
     source = write_verilog(component, toplevel, build_dir / f"{toplevel}.v")
+    sources = [source]
+    hdl_top = toplevel
+    if hdl_clock_ns is not None:
+        hdl_top = f"{toplevel}_tb"
+        wrapper = build_dir / f"{hdl_top}.v"
+        wrapper.write_text(clocked_wrapper(source.read_text(), toplevel, hdl_clock_ns))
+        sources.append(wrapper)
     waves = waves_enabled()
     build_args: list[str] = []
     if sim == "verilator":
         _prepare_verilator()
-        build_args = ["-Wno-fatal", "-Wno-WIDTH", "-Wno-UNUSED"]
+        build_args = ["-Wno-fatal", "-Wno-WIDTH", "-Wno-UNUSED", "--timing"]
         if waves:
             build_args += ["--trace-fst", "--trace-structs"]
     runner = get_runner(sim)
     runner.build(
-        sources=[source],
-        hdl_toplevel=toplevel,
+        sources=sources,
+        hdl_toplevel=hdl_top,
         build_dir=build_dir,
         build_args=build_args,
         waves=waves,
@@ -111,7 +162,7 @@ def run_cocotb(
     env.update(extra_env or {})
     results = runner.test(
         test_module=test_module,
-        hdl_toplevel=toplevel,
+        hdl_toplevel=hdl_top,
         testcase=testcase,
         build_dir=build_dir,
         test_dir=build_dir,

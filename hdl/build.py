@@ -1,0 +1,48 @@
+"""Write the motion core's Verilog: ``python -m hdl.build --out build/motion_core.v``.
+
+The hardware build is 50 MHz with ``tick_log2 = 10`` (48.8 kHz interpolation); every parameter
+can be overridden for co-simulation builds. The top module is named ``motion_core``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from amaranth.back import verilog
+
+from .top import MotionCore
+
+__all__ = ["HARDWARE", "generate", "main"]
+
+HARDWARE = {"clk_hz": 50_000_000, "tick_log2": 10, "axes": 4, "fifo_depth": 256}
+"""Parameters of the hardware build (synthesis figures are for this one)."""
+
+
+def generate(out: Path, name: str = "motion_core", **params: int) -> Path:
+    """Convert :class:`MotionCore` with ``params`` (default :data:`HARDWARE`) to Verilog."""
+    core = MotionCore(**{**HARDWARE, **params})
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(verilog.convert(core, name=name, emit_src=False))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m hdl.build", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("build/motion_core.v"))
+    for key, value in HARDWARE.items():
+        ap.add_argument(f"--{key.replace('_', '-')}", type=int, default=value)
+    args = ap.parse_args(argv)
+    params = {k: getattr(args, k) for k in HARDWARE}
+    try:
+        path = generate(args.out, **params)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {path} ({', '.join(f'{k}={v}' for k, v in params.items())})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

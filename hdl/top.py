@@ -1,0 +1,217 @@
+"""``MotionCore``: the whole FPGA motion core behind one AXI4-Lite slave.
+
+AXI4-Lite → CSR bank (built from :data:`sw.regmap.REGMAP`) → segment FIFO → per-axis
+interpolator / ramp / DDS step generator (:class:`hdl.datapath.MotionDatapath`), beside the
+input conditioning, interlocks and watchdog. This module only wires: every behaviour lives in
+the blocks, every register in the map.
+"""
+
+from __future__ import annotations
+
+from amaranth import Cat, Module, Mux, Signal
+from amaranth.lib import wiring
+from amaranth.lib.wiring import In, Out
+
+from sw.formats import ACC_FRAC
+from sw.regmap import REGMAP, RegisterMap, build_regmap
+
+from .axi_lite import AXI4LiteSlave, axil_members, forward_axil
+from .csr import CSRBank
+from .datapath import MotionDatapath
+from .inputs import InputConditioner
+from .interlocks import FAULT_NAMES, SPARE_NAMES, Interlocks
+from .watchdog import Watchdog
+
+__all__ = ["AXI_ADDR_WIDTH", "MotionCore"]
+
+AXI_ADDR_WIDTH = 12
+"""Byte-address bits of the AXI4-Lite slave (a 4 KiB window)."""
+
+# The datapath's sticky flags (bit order of MotionDatapath.flags) as interlocks spare faults.
+_DATAPATH_FLAGS = ("underrun", "overflow", "timing_wait", "bad_value")
+ALL_FAULTS = (*FAULT_NAMES, *SPARE_NAMES)  # the FAULT register's bit order
+
+
+class MotionCore(wiring.Component):
+    """The motion core.
+
+    Parameters
+    ----------
+    clk_hz : int
+        Clock frequency [Hz]; only reported in ``CLK_HZ`` (all timing is in cycles and ticks).
+    tick_log2 : int
+        Interpolator tick = every ``2**tick_log2`` cycles.
+    axes : int
+        Number of axes (default 4).
+    fifo_depth : int
+        Segment FIFO depth [records], a power of two (default 256).
+
+    Members
+    -------
+    s_axil_* : AXI4-Lite slave ports (cocotbext-axi naming, prefix ``s_axil``)
+        32-bit data, 12-bit byte addresses; unmapped addresses answer SLVERR.
+    step, dir : Out(axes)
+        Step pulse and direction per axis.
+    enable : Out(axes)
+        Drive enables: ``ENABLE`` request gated by the interlocks (dropped on faults).
+    gripper : Out(1)
+        Gripper output (``OUTPUTS.gripper``).
+    irq : Out(1)
+        Interrupt (enabled faults, material event, FIFO below low water).
+    estop_n : In(1)
+        E-stop, active low and hard-wired so (a broken wire stops the machine).
+    limit_min, limit_max, alarm : In(axes)
+        Limit switches and servo alarms; polarity in ``INPUT_POLARITY`` (active low by default).
+    material : In(1)
+        Material-detect sensor (active high by default).
+    """
+
+    def __init__(self, clk_hz: int = 50_000_000, tick_log2: int = 10, axes: int = 4,
+                 fifo_depth: int = 256) -> None:
+        if not isinstance(clk_hz, int) or not 1 <= clk_hz < 1 << 32:
+            raise ValueError(f"Clock frequency must be an integer in 1..{(1 << 32) - 1} Hz, "
+                             f"not {clk_hz!r}")
+        if not isinstance(fifo_depth, int) or fifo_depth < 2 or fifo_depth & (fifo_depth - 1):
+            raise ValueError(f"FIFO depth must be a power of two >= 2 records, not {fifo_depth!r}")
+        self.clk_hz, self.tick_log2 = clk_hz, tick_log2
+        self.axes, self.fifo_depth = axes, fifo_depth
+        self.regmap: RegisterMap = REGMAP if axes == REGMAP.axes else build_regmap(axes)
+        # Build the datapath now so a bad tick_log2 is reported at construction.
+        self._datapath = MotionDatapath(axes, tick_log2, fifo_depth)
+        ones = (1 << axes) - 1
+        super().__init__({
+            **axil_members(AXI_ADDR_WIDTH),
+            "step": Out(axes), "dir": Out(axes), "enable": Out(axes),
+            "gripper": Out(1), "irq": Out(1),
+            "estop_n": In(1, init=1),
+            "limit_min": In(axes, init=ones), "limit_max": In(axes, init=ones),
+            "alarm": In(axes, init=ones),
+            "material": In(1),
+        })
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        n = self.axes
+        m.submodules.axil = axil = AXI4LiteSlave(AXI_ADDR_WIDTH)
+        m.submodules.bank = bank = CSRBank(self.regmap, AXI_ADDR_WIDTH - 2,
+                                           external_w1c=["FAULT", "MATERIAL_EVENT"])
+        m.submodules.datapath = dp = self._datapath
+        m.submodules.inputs = cond = InputConditioner(n)
+        m.submodules.interlocks = ilk = Interlocks(n)
+        m.submodules.watchdog = wdt = Watchdog()
+
+        forward_axil(m, self, axil)
+        wiring.connect(m, axil.csr, bank.bus)
+        wiring.connect(m, cond.conditioned, ilk.inputs)
+
+        # --- pins and input conditioning --------------------------------------------------
+        pol = bank.input_polarity
+        m.d.comb += [
+            cond.estop_pin.eq(self.estop_n), cond.limit_min_pin.eq(self.limit_min),
+            cond.limit_max_pin.eq(self.limit_max), cond.alarm_pin.eq(self.alarm),
+            cond.material_pin.eq(self.material),
+            cond.debounce.eq(bank.debounce.cycles),
+            cond.limit_min_active_low.eq(pol.limit_min),
+            cond.limit_max_active_low.eq(pol.limit_max),
+            cond.alarm_active_low.eq(pol.alarm), cond.material_active_low.eq(pol.material),
+            self.step.eq(dp.step), self.dir.eq(dp.dir), self.enable.eq(ilk.enable),
+            self.gripper.eq(bank.outputs.gripper),
+        ]
+
+        # --- faults: the interlocks keep the sticky register; datapath flags are spares -----
+        spare = [len(FAULT_NAMES) + SPARE_NAMES.index(name) for name in _DATAPATH_FLAGS]
+        clr = Signal(len(ALL_FAULTS))
+        m.d.comb += clr.eq(Cat(*(getattr(bank.fault, f"{name}_clr") for name in ALL_FAULTS)))
+        # A datapath flag is a level into the interlocks; hide it in the cycle its clear is
+        # applied, so the clear is not refused as "input still active" (the datapath drops it
+        # on the next cycle).
+        m.d.comb += [
+            ilk.ext_faults.eq(Cat(*(dp.flags[i] & ~clr[spare[i]]
+                                    for i in range(len(_DATAPATH_FLAGS))))),
+            ilk.clear.eq(clr), ilk.clear_stb.eq(clr.any()),
+            dp.clear_flags.eq(Cat(*(clr[b] for b in spare))),
+            ilk.watchdog_expired.eq(wdt.expired), ilk.idle.eq(dp.idle),
+            ilk.reaction.eq(Cat(*(getattr(bank.fault_reaction, f) for f in ALL_FAULTS))),
+            ilk.stop_enable.eq(Cat(*(getattr(bank.fault_stop_enable, f) for f in ALL_FAULTS))),
+            ilk.enable_request.eq(bank.enable.axes),
+            ilk.material_clear.eq(bank.material_event.event_clr),
+            wdt.period.eq(bank.wdt_period.cycles), wdt.kick.eq(bank.wdt_kick.stb),
+        ]
+        for bit, name in enumerate(ALL_FAULTS):
+            m.d.comb += getattr(bank.fault, name).eq(ilk.faults[bit])
+        m.d.comb += [
+            # FAULT_CAUSE.source: 0 = none, else the fault bit index + 1.
+            bank.fault_cause.source.eq(Mux(ilk.cause_valid, ilk.cause_source + 1, 0)),
+            bank.fault_cause.axis.eq(ilk.cause_axis),
+            bank.fault_cause.side.eq(ilk.cause_side),
+            bank.material_event.event.eq(ilk.material_event),
+        ]
+
+        # --- IRQ: interlocks' sources plus the FIFO low-water mark --------------------------
+        fifo_low = Signal()
+        m.d.comb += fifo_low.eq(dp.fifo_level < bank.fifo_low_water.records)
+        irq_names = [f.name for f in self.regmap.by_name("IRQ_ENABLE").fields]
+        en = bank.irq_enable
+        m.d.comb += [
+            ilk.irq_enable.eq(Cat(*(getattr(en, f) for f in irq_names[:-1]))),
+            self.irq.eq(ilk.irq | (fifo_low & en.fifo_low)),
+        ]
+        for i, f in enumerate(irq_names[:-1]):
+            m.d.comb += getattr(bank.irq_status, f).eq(ilk.irq_pending[i])
+        m.d.comb += bank.irq_status.fifo_low.eq(fifo_low & en.fifo_low)
+
+        # --- motion control and status -------------------------------------------------------
+        ctrl = bank.ctrl
+        m.d.comb += [
+            dp.word_data.eq(bank.seg_data.word), dp.word_stb.eq(bank.seg_data.stb),
+            dp.start.eq(ctrl.start), dp.stop.eq(ctrl.stop), dp.abort.eq(ctrl.abort),
+            dp.kill.eq(ilk.kill), dp.stop_request.eq(ilk.stop_request),
+            dp.inhibit_pos.eq(ilk.inhibit_pos), dp.inhibit_neg.eq(ilk.inhibit_neg),
+            bank.config.axes.eq(n),
+            bank.config.fifo_depth_log2.eq(self.fifo_depth.bit_length() - 1),
+            bank.config.tick_log2.eq(self.tick_log2),
+            bank.config.frac_bits.eq(ACC_FRAC),
+            bank.clk_hz.hz.eq(self.clk_hz),
+            bank.status.state.eq(Cat(dp.running | dp.stopping, dp.ramping | dp.stopping)),
+            bank.status.fifo_empty.eq(dp.fifo_empty), bank.status.fifo_full.eq(dp.fifo_full),
+            bank.status.fault.eq(ilk.fault), bank.status.estop_in.eq(cond.conditioned.estop),
+            bank.status.enabled.eq(ilk.enable.any()), bank.status.jogging.eq(dp.ramping),
+            bank.fifo_level.records.eq(dp.fifo_level),
+            bank.seg_done.records.eq(dp.records_done),
+            bank.inputs.estop.eq(cond.conditioned.estop),
+            bank.inputs.material.eq(cond.conditioned.material),
+            bank.inputs.limit_min.eq(cond.conditioned.limit_min),
+            bank.inputs.limit_max.eq(cond.conditioned.limit_max),
+            bank.inputs.alarm.eq(cond.conditioned.alarm),
+        ]
+        ticks = Signal(64)
+        with m.If(dp.tick):
+            m.d.sync += ticks.eq(ticks + 1)
+        m.d.comb += bank.ticks.value.eq(ticks)
+
+        jog_start, jog_stop = [], []
+        for i in range(n):
+            a = lambda name, i=i: bank.port(f"AXIS{i}_{name}")  # noqa: E731
+            m.d.comb += [
+                dp.step_len[i].eq(a("STEP_LEN").cycles),
+                dp.step_space[i].eq(a("STEP_SPACE").cycles),
+                dp.dir_setup[i].eq(a("DIR_SETUP").cycles),
+                dp.dir_hold[i].eq(a("DIR_HOLD").cycles),
+                dp.jog_vel[i].eq(a("JOG_VEL").value), dp.jog_accel[i].eq(a("JOG_ACCEL").value),
+                dp.jog_jerk[i].eq(a("JOG_JERK").value),
+                dp.stop_decel[i].eq(a("STOP_DECEL").value), dp.vmax[i].eq(a("VMAX").value),
+                a("POS").steps.eq(dp.pos[i]), a("VEL").value.eq(dp.vel[i]),
+            ]
+            st = a("AXIS_STATUS")
+            m.d.comb += [
+                st.moving.eq(dp.vel[i] != 0), st.dir.eq(dp.dir[i]),
+                st.limit_min.eq(cond.conditioned.limit_min[i]),
+                st.limit_max.eq(cond.conditioned.limit_max[i]),
+                st.alarm.eq(cond.conditioned.alarm[i]),
+                st.inhibit_pos.eq(ilk.inhibit_pos[i]), st.inhibit_neg.eq(ilk.inhibit_neg[i]),
+                st.enabled.eq(ilk.enable[i]),
+            ]
+            jog_start.append(a("AXIS_CTRL").jog_start)
+            jog_stop.append(a("AXIS_CTRL").jog_stop)
+        m.d.comb += [dp.jog_start.eq(Cat(*jog_start)), dp.jog_stop.eq(Cat(*jog_stop))]
+        return m
