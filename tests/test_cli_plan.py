@@ -93,3 +93,20 @@ def test_console_script_exits_2_without_traceback(tmp_path: Path) -> None:
     )
     assert proc.returncode == 2, proc
     assert "Traceback" not in proc.stderr and "nope.toml" in proc.stderr, proc.stderr
+
+
+def test_paper_table_text(capsys) -> None:
+    assert main(["paper"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    x3 = next(line for line in lines if line.startswith("x    3"))
+    # row sum 7.8112 against the stated 7.0012, infeasible, 313.2 deg/s in segment 6
+    assert "7.8112" in x3 and "7.0012" in x3 and "313.2/90 (seg 6)" in x3, x3
+    assert x3.split()[5] == "NO", x3
+
+
+def test_paper_needs_a_paper_section(capsys, tmp_path: Path) -> None:
+    text = (REPO / "sim/jobs/seed.toml").read_text()
+    job = tmp_path / "nopaper.toml"
+    job.write_text(text[: text.index("[paper]")])
+    assert main(["paper", str(job)]) == 2
+    assert "no [paper] section" in capsys.readouterr().err

@@ -173,3 +173,18 @@ def test_bench_plan_one_seed(tmp_path) -> None:
     assert all(r["feasible"] == r["runs"] for r in saved["rows"]), saved["rows"]
     assert all(r["mean_s"] >= r["lower_bound_s"] for r in saved["rows"])
     assert data["rows"] == saved["rows"]
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), tick_hz=st.sampled_from([50.0, 1000.0, 12_500.0]))
+def test_tick_alignment_random(seed: int, tick_hz: float) -> None:
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-50, 50, size=(5, 2))
+    problem = PlanProblem(q, [40.0, 60.0], [30.0, 20.0], [50.0, 80.0])
+    h = feasible_durations(problem, rng.uniform(0.2, 2.0, 4))
+    aligned = align_to_ticks(problem, h, tick_hz)
+    k = aligned * tick_hz
+    assert np.allclose(k, np.round(k), atol=1e-6) and np.all(np.round(k) >= 1), k
+    rep = check_trajectory(problem.trajectory(aligned), q, problem.vmax, problem.amax,
+                           problem.jmax)
+    assert rep.feasible, (rep.ratios, aligned)
