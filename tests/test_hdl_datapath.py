@@ -189,14 +189,41 @@ def test_stops(event):
     if event == "kill":
         script.setdefault(c + 150, []).append(("level", "kill", 1))
         script.setdefault(c + 190, []).append(("level", "kill", 0))
-    rtl, model = run_both(script, 2200)
+    # a later start must execute 0 stale segments
+    script.setdefault(2000, []).append(("strobe", "start"))
+    rtl, model = run_both(script, 2600)
     compare(rtl, model)
+    done_before = model.records_done
+    late = [x for a in range(AXES) for x in rtl["rises"][a] if x > 2000]
+    assert not late and rtl["done"] == done_before, f"stale motion after restart: {late[:4]}"
+    assert model.state == State.ARMED, model.state
     flags = model.flags()
     if event == "underrun":
         assert flags & 1, bin(flags)
     if event == "bad_vmax":
         assert flags & 8, bin(flags)
-    assert model.state == State.IDLE and model.fifo_level() == 0
+    assert model.fifo_level() == 0
+
+
+def test_bad_values_and_flag_clear():
+    """A jog target beyond vmax is refused (bad_value, no motion); a zero step timing raises
+    bad_value; clear_flags clears it once the cause is gone."""
+    script: dict = {}
+    setup_inputs(script)
+    script[0] += [("param", "jog_vel", D1.to_int(7.0), 0),
+                  ("param", "jog_accel", D2.to_int(1.0), 0)]
+    script.setdefault(10, []).append(("strobe", "jog_start", 1))
+    script.setdefault(300, []).append(("strobe", "clear_flags", 0b1000))
+    script.setdefault(400, []).append(("param", "step_space", 0, 1))
+    script.setdefault(410, []).append(("param", "step_space", 2, 1))
+    rtl, model = run_both(script, 500)
+    compare(rtl, model)
+    assert not rtl["rises"][0], "a refused jog moved the axis"
+    assert rtl["flags"] == 0b1000, bin(rtl["flags"])
+    script.setdefault(450, []).append(("strobe", "clear_flags", 0b1000))
+    rtl, model = run_both(script, 500)
+    compare(rtl, model)
+    assert rtl["flags"] == 0, bin(rtl["flags"])
 
 
 def test_jog_trapezoid_and_scurve_inhibit():

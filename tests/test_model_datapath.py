@@ -4,6 +4,8 @@ paper-sized program (17.6 s of motion at 50 MHz / tick_log2 = 10, ~2000 records,
 
 from __future__ import annotations
 
+import itertools
+import random
 import time
 
 import numpy as np
@@ -12,6 +14,7 @@ from scipy.interpolate import CubicSpline
 
 from sim.model.datapath import DatapathModel, State
 from sim.model.datapath_vec import record_arrays, tick_positions
+from sim.model.ramp import ramp_tick
 from sw.formats import ACC_FRAC, VMAX, error_bound_steps, record_words
 from sw.segments import pack, quantise, records_positions
 from sw.trajectory import PiecewiseCubic
@@ -158,3 +161,40 @@ def test_inputs_before_horizon_refused():
         m.push_word(50, 0)
     with pytest.raises(ValueError, match="Strobe must be one of"):
         m.strobe(200, "go")
+
+
+def test_scurve_reaches_target_without_overshoot_within_limits():
+    """The jerk-limited ramp rule (hdl/ramp.py): from any start velocity it reaches the target
+    exactly, never passes it, and every tick respects |dv| <= A and |d(dv)| <= J."""
+    rng = random.Random(11)
+    for _ in range(400):
+        A = rng.randint(1000, 2**30)
+        J = rng.randint(max(1, A // 200), A)
+        target = rng.choice([-1, 1]) * rng.randint(1, A * 300)
+        v0 = rng.choice([0, rng.randint(-A * 300, A * 300)])
+        v, a, b = v0, 0, 0
+        vs = [v]
+        for _t in range(100_000):
+            v, a, b = ramp_tick(v, target, A, J, a, b)
+            vs.append(v)
+            if v == target and a == 0:
+                break
+        case = f"A={A} J={J} v0={v0} target={target}"
+        assert vs[-1] == target, f"{case}: did not reach the target in {len(vs)} ticks"
+        side = 1 if target >= v0 else -1
+        assert max(side * (x - target) for x in vs) <= 0, f"{case}: overshoot"
+        dv = [0] + [y - x for x, y in itertools.pairwise(vs)] + [0]
+        assert max(abs(d) for d in dv) <= A, f"{case}: accel {max(map(abs, dv))} > {A}"
+        ddv = max(abs(y - x) for x, y in itertools.pairwise(dv))
+        assert ddv <= J, f"{case}: jerk {ddv} > {J}"
+
+
+def test_trapezoid_stop_distance():
+    """Trapezoid stop from v at decel d: exactly v/d ticks and the arithmetic-series distance."""
+    v, d = 1000 * 7, 7
+    vel, ticks, dist = v, 0, 0
+    while vel:
+        vel, _, _ = ramp_tick(vel, 0, d, 0, 0, 0)
+        dist += vel
+        ticks += 1
+    assert ticks == 1000 and dist == 7 * 999 * 1000 // 2, (ticks, dist)
