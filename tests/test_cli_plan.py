@@ -101,7 +101,7 @@ def test_paper_table_text(capsys) -> None:
     x3 = next(line for line in lines if line.startswith("x    3"))
     # row sum 7.8112 against the stated 7.0012, infeasible, 313.2 deg/s in segment 6
     assert "7.8112" in x3 and "7.0012" in x3 and "313.2/90 (seg 6)" in x3, x3
-    assert x3.split()[5] == "NO", x3
+    assert x3.split()[4] == "NO" and x3.split()[8] == "NO", x3  # sum mismatch, infeasible
 
 
 def test_paper_needs_a_paper_section(capsys, tmp_path: Path) -> None:
