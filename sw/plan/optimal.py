@@ -105,9 +105,13 @@ def plan_optimal(
         (best total so far, total of that start) per start and for the polish.
     """
     rng = np.random.default_rng(seed)
-    low, high = problem.h_bounds()
-    starts = [baseline_shape(problem), 0.5 * (low + high)]
-    starts += list(rng.uniform(low, high, size=(n_random, problem.n_segments)))
+    box_low, high = problem.h_bounds()
+    starts = [baseline_shape(problem), 0.5 * (box_low + high)]
+    starts += list(rng.uniform(box_low, high, size=(n_random, problem.n_segments)))
+    # SLSQP's bound is the proven one only (no feasible segment is faster than its fastest
+    # axis allows), not the search box's floor, so a tiny optimal segment stays reachable.
+    vel = (np.abs(np.diff(problem.waypoints, axis=0)) / problem.vmax).max(axis=1)
+    low = np.maximum(vel, 1e-9 * float(box_low.max()))
     history: list[tuple[float, float]] = []
     best_h: np.ndarray | None = None
     best_t = np.inf
