@@ -49,7 +49,7 @@ def tied_word(name: str) -> int:
     return zlib.crc32(name.encode()) & r_mask(reg)
 
 
-UNMAPPED = (0x068, 0x0FC, 0x14C, 0x17C, 0x2CC, 0x3FC, 0xFFC)
+UNMAPPED = (0x070, 0x0FC, 0x14C, 0x17C, 0x2CC, 0x3FC, 0xFFC)
 STROBE_REGS = [r for r in REGMAP if any(r.field_access(f) is Access.WS for f in r.fields)]
 W1C_REGS = [r for r in REGMAP if any(r.field_access(f) is Access.W1C for f in r.fields)]
 

@@ -12,8 +12,10 @@ from typing import Any
 
 import cocotb
 import numpy as np
-from cocotb.triggers import ClockCycles
+from cocotb.triggers import ClockCycles, RisingEdge
+from cocotb.utils import get_sim_time
 
+from sim.analysis import analyse
 from sim.cocotb_bus import CocotbAxiLiteBus
 from sim.pins import StepMonitor
 from sw.driver import AxisConfig, MotionDriver
@@ -25,6 +27,7 @@ TICK_LOG2 = int(os.environ.get("PM_TICK_LOG2", "6"))
 FIFO_DEPTH = int(os.environ.get("PM_FIFO_DEPTH", "32"))
 PERIOD_NS = round(1e9 / CLK_HZ)
 AXES = 4
+STEP_LATENCY = int(os.environ.get("PM_STEP_LATENCY", "2"))
 
 
 class TB:
@@ -48,7 +51,8 @@ class TB:
             getattr(self.dut, f"s_axil_{name}").value = 0
         await ClockCycles(self.dut.clk, 4)
         self.dut.rst.value = 0
-        await ClockCycles(self.dut.clk, 2)
+        await RisingEdge(self.dut.clk)  # the first edge that samples rst low ends cycle 0
+        self.pins.origin_ns = get_sim_time("ns")
         self.pins.start()
 
 
@@ -94,3 +98,13 @@ async def short_move_reaches_every_waypoint(dut: Any) -> None:
     moved = [int(sum(t.dir_at_rise)) for t in tb.pins.traces]
     assert moved == want, f"pin step counts (signed) {moved}, planned {want}; raw {steps}"
     assert not await tb.driver.faults(), await tb.driver.faults()
+    # Every waypoint, read on the pins at its tick: exactly the taught step count.
+    run_tick = await tb.driver.read_wide("RUN_TICK")
+    start = run_tick * (1 << TICK_LOG2)  # tick 0 begins the cycle after the load cycle
+    log = tb.pins.step_log(CLK_HZ, TICK_LOG2, start)
+    rep = analyse(log, traj, spu, ["x", "y", "z", "r"], np.full(4, 1e9), np.full(4, 1e9),
+                  latency_cycles=STEP_LATENCY)
+    errs = [a.waypoint_errors for a in rep.axes]
+    assert rep.max_waypoint_error == 0, f"waypoint step errors per axis {errs}"
+    assert rep.max_abs_error_steps < 1.0, (
+        f"|executed - float| reaches {rep.max_abs_error_steps:.3f} steps")

@@ -305,6 +305,18 @@
 #define PKM_FAULT_STOP_ENABLE_TIMING_WAIT_SHIFT 8u
 #define PKM_FAULT_STOP_ENABLE_TIMING_WAIT_MASK 0x00000100u
 
+/* TICKS count when the last program's first record loaded (its tick 0 ran in cycle RUN_TICK * 2**tick_log2 - 1); 0 before any (low word; read LO first) (R) */
+#define PKM_RUN_TICK_LO_OFFSET 0x068u
+#define PKM_RUN_TICK_LO_RESET 0x00000000u
+#define PKM_RUN_TICK_LO_VALUE_SHIFT 0u
+#define PKM_RUN_TICK_LO_VALUE_MASK 0xffffffffu
+
+/* TICKS count when the last program's first record loaded (its tick 0 ran in cycle RUN_TICK * 2**tick_log2 - 1); 0 before any (high word) (R) */
+#define PKM_RUN_TICK_HI_OFFSET 0x06cu
+#define PKM_RUN_TICK_HI_RESET 0x00000000u
+#define PKM_RUN_TICK_HI_VALUE_SHIFT 0u
+#define PKM_RUN_TICK_HI_VALUE_MASK 0xffffffffu
+
 /* ---- per-axis registers: PKM_AXIS_<NAME>(n) is the byte offset for axis n,
    PKM_AXIS_<NAME>_OFFSET the offset inside the block ---- */
 

@@ -17,7 +17,7 @@ from sw.regmap import REGMAP, RegisterMap, build_regmap
 
 from .axi_lite import AXI4LiteSlave, axil_members, forward_axil
 from .csr import CSRBank
-from .datapath import MotionDatapath
+from .datapath import MotionDatapath, State
 from .inputs import InputConditioner
 from .interlocks import FAULT_NAMES, SPARE_NAMES, Interlocks
 from .watchdog import Watchdog
@@ -187,7 +187,14 @@ class MotionCore(wiring.Component):
         ticks = Signal(64)
         with m.If(dp.tick):
             m.d.sync += ticks.eq(ticks + 1)
-        m.d.comb += bank.ticks.value.eq(ticks)
+        # RUN_TICK: the tick count just after a program's first record loaded (Armed → Run),
+        # so the host can place the trajectory's tick 0 on the clock: cycle RUN_TICK·2^k − 1.
+        run_tick = Signal(64)
+        was_armed = Signal()
+        m.d.sync += was_armed.eq(dp.state == State.ARMED)
+        with m.If(was_armed & (dp.state == State.RUN)):
+            m.d.sync += run_tick.eq(ticks)
+        m.d.comb += [bank.ticks.value.eq(ticks), bank.run_tick.value.eq(run_tick)]
 
         jog_start, jog_stop = [], []
         for i in range(n):

@@ -31,18 +31,20 @@ class AxisTrace:
 class StepMonitor:
     """Timestamps every step and dir edge of ``axes`` axes on ``dut.step`` / ``dut.dir``.
 
-    ``period_ns`` is the clock period; cycle numbers count from time 0 (cycle ``c`` ends at the
-    rising clock edge at ``(c + 1)·period``; a registered output that changes on that edge is
-    stamped ``c + 1``).
+    ``period_ns`` is the clock period. Cycles are numbered as the golden model numbers them:
+    cycle 0 is the first clock period after reset, ending at the rising edge at ``origin_ns``
+    (set by the testbench when it releases reset); a registered output that changes on the edge
+    ending cycle ``c - 1`` is stamped ``c`` (the first cycle in which it is high).
     """
 
-    def __init__(self, dut: Any, axes: int, period_ns: int) -> None:
+    def __init__(self, dut: Any, axes: int, period_ns: int, origin_ns: float = 0.0) -> None:
         self.dut, self.axes, self.period_ns = dut, axes, period_ns
+        self.origin_ns = origin_ns
         self.traces = [AxisTrace() for _ in range(axes)]
         self._tasks = []
 
     def cycle_now(self) -> int:
-        return round(get_sim_time("ns") / self.period_ns)
+        return round((get_sim_time("ns") - self.origin_ns) / self.period_ns) + 1
 
     def start(self) -> None:
         for a in range(self.axes):

@@ -473,6 +473,9 @@ def _global_block(axes: int) -> list[Register]:
         _reg("FAULT_STOP_ENABLE", 0x064, RW, _flags(_FAULTS, "stops motion: ", reset=0x0FF),
              "Per fault source: 1 = the fault stops motion, 0 = flag and IRQ only (E-stop always "
              "stops)"),
+        *_wide("RUN_TICK", 0x068, R,
+               "TICKS count when the last program's first record loaded (its tick 0 ran in "
+               "cycle RUN_TICK * 2**tick_log2 - 1); 0 before any"),
     ]
 
 

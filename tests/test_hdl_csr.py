@@ -12,7 +12,7 @@ from hdl.csr import CSRBank
 from sim.model.regbank import RegBankModel, byte_mask
 from sw.regmap import REGMAP, Access, Field, Register, RegisterMap
 
-UNMAPPED = (0x068, 0x0FC, 0x14C, 0x17C, 0x2CC, 0x3FC)  # gaps and beyond the map
+UNMAPPED = (0x070, 0x0FC, 0x14C, 0x17C, 0x2CC, 0x3FC)  # gaps and beyond the map
 
 
 class Bus:
