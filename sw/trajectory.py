@@ -70,9 +70,15 @@ class PiecewiseCubic:
     def evaluate(self, t: np.ndarray | float, derivative: int = 0) -> np.ndarray:
         """Position (0), velocity (1), acceleration (2) or jerk (3) at times ``t`` [s].
 
-        Returns an array of shape ``t.shape + (n_axes,)``. Times outside the trajectory give NaN.
+        Returns an array of shape ``t.shape + (n_axes,)``. Times outside the trajectory give NaN;
+        times within 1e-9 of its span (rounding of ``n / tick_hz`` and the like) count as its
+        ends.
         """
-        return self._pp(np.asarray(t, dtype=float), nu=derivative)
+        t = np.asarray(t, dtype=float)
+        tol = 1e-9 * max(1.0, abs(self.breaks[-1]))
+        t = np.where((t > self.breaks[-1]) & (t <= self.breaks[-1] + tol), self.breaks[-1], t)
+        t = np.where((t < self.breaks[0]) & (t >= self.breaks[0] - tol), self.breaks[0], t)
+        return self._pp(t, nu=derivative)
 
     def scaled(self, c: float) -> PiecewiseCubic:
         """The same path run ``c`` times slower: v ∝ 1/c, a ∝ 1/c², j ∝ 1/c³."""
