@@ -211,3 +211,40 @@ def test_registry_and_job_integration() -> None:
     assert SYNC_FLOOR_S <= res.total_s <= SYNC_TARGET_S, f"4-axis sync total {res.total_s:.4f} s"
     assert_valid_plan(res.trajectory, job.program.waypoints, job.vmax, job.amax, job.jmax,
                       list(job.program.kinds))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [2, 3, 4, 5, 6])
+def test_paper_sync_other_seeds(seed: int) -> None:
+    """The target holds for other seeds too, not only the default one."""
+    plan = plan_jerk_limited(PAPER_Q, PAPER_V, PAPER_A, PAPER_J, seed=seed)
+    assert SYNC_FLOOR_S <= plan.total_s <= SYNC_TARGET_S, f"seed {seed}: {plan.total_s:.4f} s"
+    assert_valid_plan(plan.trajectory, PAPER_Q, PAPER_V, PAPER_A, PAPER_J)
+
+
+@pytest.mark.slow
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=cases(), tick=st.sampled_from([None, 500.0, 2000.0]))
+def test_random_cases_are_valid_long(case, tick) -> None:
+    q, vmax, amax, jmax, kinds = case
+    plan = plan_jerk_limited(q, vmax, amax, jmax, kinds=kinds, iterations=80, tick_hz=tick)
+    assert_valid_plan(plan.trajectory, q, vmax, amax, jmax, kinds)
+
+
+def test_degenerate_motion_is_refused_not_crashed() -> None:
+    """Ruckig 0.19.4 segfaults on "back to the start, velocity reversed, same acceleration"."""
+    solver = SegmentSolver(np.array([180.0]), np.array([180.0]), np.array([360.0]))
+    assert solver.solve([90.0], [-10.0], [180.0], [90.0], [10.0], [180.0]) == np.inf
+    assert solver.degenerate == 1
+    # Neighbours of the degenerate input are solved normally.
+    d = solver.solve([90.0], [-10.0], [179.0], [90.0], [10.0], [180.0])
+    assert np.isfinite(d) and d > 0, f"duration {d}"
+    assert solver.solve([0.0], [0.0], [0.0], [0.0], [0.0], [0.0]) == 0.0
+
+
+def test_axis_that_holds_still_in_some_segments() -> None:
+    """Per-axis planning of an axis with repeated waypoints (the seed job's r axis)."""
+    q = np.array([0.0, 0.0, 30.0, 90.0, 90.0, 60.0, 0.0, 0.0])
+    lim = (np.array([180.0]), np.array([180.0]), np.array([360.0]))
+    plan = plan_jerk_limited(q, *lim)
+    assert_valid_plan(plan.trajectory, q, *lim)

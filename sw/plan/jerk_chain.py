@@ -80,6 +80,8 @@ class SegmentSolver:
     ----------
     solves : int
         Ruckig calculations done so far (the planner's evaluation count).
+    degenerate : int
+        Requests refused because ruckig 0.19.4 crashes on them (see :meth:`solve_to`).
     """
 
     def __init__(self, vmax: np.ndarray, amax: np.ndarray, jmax: np.ndarray,
@@ -98,7 +100,14 @@ class SegmentSolver:
         if tick_hz is not None:
             inp.duration_discretization = DurationDiscretization.Discrete
         self._inp = inp
+        self._start: tuple[list[float], list[float], list[float]] = ([], [], [])
+        # Tolerances of the degenerate-input guard in solve_to (far wider than the ~1e-15
+        # relative band in which ruckig was seen to crash).
+        self._tol_p = [1e-9 * max(1.0, float(v)) for v in vmax]
+        self._tol_v = [1e-9 * float(v) for v in vmax]
+        self._tol_a = [1e-9 * float(a) for a in amax]
         self.solves = 0
+        self.degenerate = 0
 
     def solve(self, p0: list[float], v0: list[float], a0: list[float], p1: list[float],
               v1: list[float], a1: list[float]) -> float:
@@ -111,6 +120,7 @@ class SegmentSolver:
 
     def set_start(self, p0: list[float], v0: list[float], a0: list[float]) -> None:
         """Set the start state for the following :meth:`solve_to` calls."""
+        self._start = (p0, v0, a0)
         inp = self._inp
         inp.current_position = p0
         inp.current_velocity = v0
@@ -123,6 +133,15 @@ class SegmentSolver:
         which is most of a solve's cost.
         """
         inp = self._inp
+        p0, v0, a0 = self._start
+        for i in range(self.n_axes):
+            if (abs(p1[i] - p0[i]) <= self._tol_p[i] and abs(a1[i] - a0[i]) <= self._tol_a[i]
+                    and abs(v1[i] + v0[i]) <= self._tol_v[i] and abs(a0[i]) > self._tol_a[i]):
+                # Back where it started with the velocity reversed under a constant
+                # acceleration: ruckig 0.19.4 crashes (SIGSEGV) on exactly this degenerate
+                # motion, so it is reported as unavailable; the search simply avoids it.
+                self.degenerate += 1
+                return math.inf
         inp.target_position = p1
         inp.target_velocity = v1
         inp.target_acceleration = a1

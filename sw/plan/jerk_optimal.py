@@ -196,6 +196,7 @@ def plan_jerk_limited(
         search = (f"random-direction DP: {SYNC_STARTS} starts x {each} rounds, "
                   f"then {iterations - done} polishing the best")
     evaluations = solver.solves
+    refused = solver.degenerate
     notes: dict[str, Any] = {"search": search, "seed": seed,
                              "search_wall_s": time.perf_counter() - t0}
     if tick_hz is None:
@@ -213,7 +214,9 @@ def plan_jerk_limited(
         history += tick_hist
         chain = build_chain(q, vel, acc, ticker)
         evaluations += ticker.solves
+        refused += ticker.degenerate
         notes.update(tick_hz=float(tick_hz), free_total_s=free_total)
+    notes["degenerate_refused"] = refused
     notes["wall_s"] = time.perf_counter() - t0
     return JerkPlan(
         trajectory=chain.trajectory, durations=chain.durations, vel=vel, acc=acc,
