@@ -52,7 +52,7 @@ from sw.formats import (
 )
 
 from .interpolator import AxisInterpolator
-from .ramp import AxisRamp
+from .ramp import RAMP_W, AxisRamp
 from .segment_fifo import SegmentFifo
 from .stepgen import StepGen
 
@@ -168,11 +168,11 @@ class MotionDatapath(wiring.Component):
         n = self.axes
         m.submodules.fifo = fifo = SegmentFifo(n, self.fifo_depth)
         ip = [AxisInterpolator(self.tick_log2) for _ in range(n)]
-        rp = [AxisRamp() for _ in range(n)]
+        # one ramp, time-shared: axis i steps in cycle tick + i (tick_log2 >= 5 > axes - 1)
+        m.submodules.ramp = rp = AxisRamp()
         sg = [StepGen() for _ in range(n)]
         for i in range(n):
             m.submodules[f"interp{i}"] = ip[i]
-            m.submodules[f"ramp{i}"] = rp[i]
             m.submodules[f"stepgen{i}"] = sg[i]
 
         tick_cnt = Signal(self.tick_log2)
@@ -207,27 +207,24 @@ class MotionDatapath(wiring.Component):
         bad_load = Signal(n)
         bad_jog = Signal(n)
         zero_timing = Signal(n)
-        all_zero = Signal()
         targets_zero = Signal()
-        vel_next_zero = Signal()
         for i in range(n):
             vmax_int = Signal(VMAX.width + sh_v, name=f"vmax_int{i}")
             m.d.comb += vmax_int.eq(self.vmax[i] << sh_v)
             vn = ip[i].vel_next
-            d1_int = fifo.rec_d1[i] << (ACC_FRAC - D1.frac)
-            jv = self.jog_vel[i] << sh_v
+            d1, jv, vm = fifo.rec_d1[i], self.jog_vel[i], self.vmax[i]
+            assert D1.frac == VELOCITY.frac == VMAX.frac
             m.d.comb += [
-                bad_adv[i].eq(Mux(vn < 0, -vn, vn) > vmax_int),
-                bad_load[i].eq(Mux(d1_int < 0, -d1_int, d1_int) > vmax_int),
-                bad_jog[i].eq(Mux(jv < 0, -jv, jv) > vmax_int),
+                bad_adv[i].eq((vn > vmax_int) | (vn < -vmax_int)),
+                # same scale: compare the raw 32-bit fields
+                bad_load[i].eq((d1 > vm) | (d1 < -vm)),
+                bad_jog[i].eq((jv > vm) | (jv < -vm)),
                 zero_timing[i].eq((self.step_len[i] == 0) | (self.step_space[i] == 0)
                                   | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
                 ip[i].p0.eq(fifo.rec_p0[i]), ip[i].d1.eq(fifo.rec_d1[i]),
                 ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i]),
                 ip[i].rebase_pos.eq(sg[i].pos),
-                ip[i].vel_in.eq(rp[i].vel_next),
-                rp[i].vel.eq(ip[i].vel),
-                rp[i].step.eq(tick & ((state == State.JOG) | (state == State.STOP))),
+                ip[i].vel_in.eq(rp.vel_next),
                 sg[i].cmd.eq(ip[i].cmd), sg[i].block.eq(blk),
                 sg[i].step_len.eq(self.step_len[i]), sg[i].step_space.eq(self.step_space[i]),
                 sg[i].dir_setup.eq(self.dir_setup[i]), sg[i].dir_hold.eq(self.dir_hold[i]),
@@ -236,29 +233,54 @@ class MotionDatapath(wiring.Component):
                 self.step[i].eq(sg[i].step), self.dir[i].eq(sg[i].dir),
                 self.pos[i].eq(sg[i].pos), self.vel[i].eq(ip[i].vel),
             ]
-            with m.If(state == State.STOP):
-                m.d.comb += [rp[i].target.eq(0), rp[i].accel.eq(self.stop_decel[i] << 6),
-                             rp[i].jerk.eq(0)]
-            with m.Else():
-                m.d.comb += [rp[i].target.eq(target[i]), rp[i].accel.eq(self.jog_accel[i] << 6),
-                             rp[i].jerk.eq(self.jog_jerk[i])]
-        m.d.comb += [
-            all_zero.eq(0 == sum(ip[i].vel != 0 for i in range(n))),
-            vel_next_zero.eq(0 == sum(rp[i].vel_next != 0 for i in range(n))),
-            targets_zero.eq(0 == sum(target[i] != 0 for i in range(n))),
-        ]
+        m.d.comb += targets_zero.eq(0 == sum(target[i] != 0 for i in range(n)))
         assert ACCEL.frac + 6 == ACC_FRAC and JERK.frac == ACC_FRAC
+
+        # ramp sequencer: a Jog/Stop tick steps axis 0 in the tick cycle, axis i i cycles later;
+        # the mode (jog or stop) is latched at the tick, Idle is decided at the last axis
+        seq = Signal(range(max(n, 2)))  # next axis to step, 0 = none pending
+        seq_stop = Signal()
+        seq_zero = Signal()
+        ra = [Signal(signed(RAMP_W), name=f"ramp_a{i}") for i in range(n)]
+        rb = [Signal(RAMP_W, name=f"ramp_brake{i}") for i in range(n)]
+        ramp_on = Signal()
+        ramp_stop = Signal()
+        cur = Signal(range(max(n, 2)))
+        ramp_clear = Signal()
+        with m.If(tick & ((state == State.JOG) | (state == State.STOP))):
+            m.d.comb += [ramp_on.eq(1), ramp_stop.eq(state == State.STOP), cur.eq(0)]
+        with m.Elif(seq != 0):
+            m.d.comb += [ramp_on.eq(1), ramp_stop.eq(seq_stop), cur.eq(seq)]
+        with m.Switch(cur):
+            for i in range(n):
+                with m.Case(i):
+                    m.d.comb += [rp.vel.eq(ip[i].vel), rp.a.eq(ra[i]), rp.brake.eq(rb[i])]
+                    with m.If(ramp_stop):
+                        m.d.comb += [rp.target.eq(0), rp.accel.eq(self.stop_decel[i] << 6)]
+                    with m.Else():
+                        m.d.comb += [rp.target.eq(target[i]),
+                                     rp.accel.eq(self.jog_accel[i] << 6),
+                                     rp.jerk.eq(self.jog_jerk[i])]
+                    with m.If(ramp_on):
+                        m.d.comb += ip[i].set_vel.eq(1)
+                        m.d.sync += [ra[i].eq(rp.a_next), rb[i].eq(rp.brake_next)]
+        zero_so_far = Signal()
+        last_axis = Signal()
+        m.d.comb += [
+            zero_so_far.eq(Mux(cur == 0, 1, seq_zero) & (rp.vel_next == 0)),
+            last_axis.eq(ramp_on & (cur == n - 1)),
+        ]
+        with m.If(ramp_on):
+            m.d.sync += [seq.eq(Mux(cur == n - 1, 0, cur + 1)), seq_stop.eq(ramp_stop),
+                         seq_zero.eq(zero_so_far)]
 
         def load_all():
             m.d.comb += [fifo.take.eq(1)] + [ip[i].load.eq(1) for i in range(n)]
             m.d.sync += [remaining.eq(fifo.rec_n_minus1 + 1), last.eq(fifo.rec_last)]
 
-        def ramp_all():
-            m.d.comb += [ip[i].set_vel.eq(1) for i in range(n)]
-
         def enter_stop():
             m.d.sync += state.eq(State.STOP)
-            m.d.comb += [rp[i].clear.eq(1) for i in range(n)]
+            m.d.comb += ramp_clear.eq(1)
 
         m.d.comb += set_flags[FLAG_OVERFLOW].eq(fifo.refused)
         m.d.comb += set_flags[FLAG_TIMING_WAIT].eq(sum(sg[i].timing_wait for i in range(n)) != 0)
@@ -267,8 +289,8 @@ class MotionDatapath(wiring.Component):
 
         with m.If(blk):
             m.d.comb += [fifo.flush.eq(1)] + [ip[i].rebase.eq(1) for i in range(n)]
-            m.d.comb += [rp[i].clear.eq(1) for i in range(n)]
-            m.d.sync += [state.eq(State.IDLE)] + [t.eq(0) for t in target]
+            m.d.comb += ramp_clear.eq(1)
+            m.d.sync += [state.eq(State.IDLE), seq.eq(0)] + [t.eq(0) for t in target]
         with m.Else():
             with m.Switch(state):
                 with m.Case(State.IDLE):
@@ -277,7 +299,7 @@ class MotionDatapath(wiring.Component):
                     with m.Elif(self.jog_start.any() & ~stop_any):
                         with m.If((self.jog_start & ~bad_jog).any()):
                             m.d.sync += state.eq(State.JOG)
-                            m.d.comb += [rp[i].clear.eq(1) for i in range(n)]
+                            m.d.comb += ramp_clear.eq(1)
                 with m.Case(State.ARMED):
                     with m.If(stop_any):
                         m.d.sync += state.eq(State.IDLE)
@@ -308,7 +330,7 @@ class MotionDatapath(wiring.Component):
                                     load_all()
                             with m.Elif(last):
                                 m.d.comb += [ip[i].set_vel.eq(1) for i in range(n)]
-                                m.d.comb += [rp[i].clear.eq(1) for i in range(n)]
+                                m.d.comb += ramp_clear.eq(1)
                                 # vel_in = ramp output; force 0 through a zero target below
                                 m.d.sync += state.eq(State.IDLE)
                             with m.Else():
@@ -317,18 +339,15 @@ class MotionDatapath(wiring.Component):
                     with m.If(stop_any):
                         enter_stop()
                 with m.Case(State.JOG):
-                    with m.If(tick):
-                        ramp_all()
-                        with m.If(vel_next_zero & targets_zero):
-                            m.d.sync += state.eq(State.IDLE)
+                    with m.If(last_axis & ~ramp_stop & zero_so_far & targets_zero
+                              & ~self.jog_start.any()):
+                        m.d.sync += state.eq(State.IDLE)
                     with m.If(stop_any):
                         enter_stop()
                 with m.Case(State.STOP):
-                    with m.If(tick):
-                        ramp_all()
-                        with m.If(vel_next_zero):
-                            m.d.sync += state.eq(State.IDLE)
-                            m.d.comb += fifo.flush.eq(1)
+                    with m.If(last_axis & ramp_stop & zero_so_far):
+                        m.d.sync += state.eq(State.IDLE)
+                        m.d.comb += fifo.flush.eq(1)
 
             # jog targets (Idle or Jog only, not while a stop is requested)
             with m.If(((state == State.IDLE) & ~self.start) | (state == State.JOG)):
@@ -348,5 +367,7 @@ class MotionDatapath(wiring.Component):
         with m.If((state == State.RUN) & tick & (remaining == 1) & ~fifo.rec_valid & last):
             m.d.comb += [ip[i].vel_in.eq(0) for i in range(n)]
 
+        with m.If(ramp_clear):
+            m.d.sync += [r.eq(0) for r in ra + rb]
         m.d.sync += flags.eq((flags & ~self.clear_flags) | set_flags)
         return m

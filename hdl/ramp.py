@@ -3,7 +3,7 @@ optionally jerk-limited (S-curve).
 
 All quantities are in the interpolator's internal scale (``ACC_FRAC`` fraction bits per tick):
 velocity ``v`` [steps/tick], acceleration limit ``A`` [steps/tick²], jerk ``J`` [steps/tick³].
-``vel_next`` is combinational; the S-curve state (``a``, ``brake``) updates when ``step``.
+The block is combinational: the S-curve state (``a``, ``brake``) comes in and goes out.
 
 Trapezoid (``J == 0``): ``v' = target`` if ``|target - v| <= A`` else ``v + sign * A``.
 ``A == 0`` means "no limit": ``v' = target`` (a stop deceleration of 0 is an immediate stop).
@@ -29,13 +29,15 @@ from amaranth.lib.wiring import In, Out
 
 from sw.formats import VEL_ACC
 
-__all__ = ["AxisRamp"]
+__all__ = ["RAMP_W", "AxisRamp"]
 
-_W = VEL_ACC.width + 2  # room for sums of velocity-sized terms
+#: Width of the ramp's internal arithmetic: room for sums of velocity-sized terms.
+RAMP_W = VEL_ACC.width + 2
 
 
 class AxisRamp(wiring.Component):
-    """Velocity ramp generator for one axis.
+    """One ramp tick (combinational). The datapath time-shares one instance over its axes and
+    keeps each axis' S-curve state (``a``, ``brake``) in its own registers.
 
     Members
     -------
@@ -47,14 +49,13 @@ class AxisRamp(wiring.Component):
         Acceleration limit [steps/tick², ACC_FRAC fraction bits]; 0 = no limit.
     jerk : In(unsigned(VEL_ACC.width))
         Jerk limit [steps/tick³, ACC_FRAC fraction bits]; 0 = trapezoid.
-    step : In(1)
-        A ramp tick: update the S-curve state.
-    clear : In(1)
-        Zero the S-curve state (entering a new ramp).
+    a, brake : In(signed(RAMP_W)), In(unsigned(RAMP_W))
+        S-curve state before the tick.
     vel_next : Out(signed(VEL_ACC.width))
-        Velocity after this tick.
+        Velocity after the tick.
+    a_next, brake_next : Out(signed(RAMP_W)), Out(unsigned(RAMP_W))
+        S-curve state after the tick (unchanged for the trapezoid, 0 when the target is hit).
     """
-
 
     def __init__(self) -> None:
         super().__init__({
@@ -62,20 +63,20 @@ class AxisRamp(wiring.Component):
             "target": In(signed(VEL_ACC.width)),
             "accel": In(unsigned(VEL_ACC.width)),
             "jerk": In(unsigned(VEL_ACC.width)),
-            "step": In(1),
-            "clear": In(1),
+            "a": In(signed(RAMP_W)),
+            "brake": In(unsigned(RAMP_W)),
             "vel_next": Out(signed(VEL_ACC.width)),
+            "a_next": Out(signed(RAMP_W)),
+            "brake_next": Out(unsigned(RAMP_W)),
         })
 
     def elaborate(self, platform) -> Module:
         m = Module()
-        a = Signal(signed(_W))  # signed acceleration being applied
-        brake = Signal(unsigned(_W))
-
-        dv = Signal(signed(_W))
-        r = Signal(unsigned(_W))
+        a, brake = self.a, self.brake
+        dv = Signal(signed(RAMP_W))
+        r = Signal(unsigned(RAMP_W))
         neg = Signal()
-        ms = Signal(signed(_W))  # acceleration toward the target
+        ms = Signal(signed(RAMP_W))  # acceleration toward the target
         m.d.comb += [
             dv.eq(self.target - self.vel),
             neg.eq(dv < 0),
@@ -84,16 +85,12 @@ class AxisRamp(wiring.Component):
         ]
         J = self.jerk
         A = self.accel
+        trapezoid = J == 0
 
-        # trapezoid
-        trap = Signal(signed(_W))
-        m.d.comb += trap.eq(Mux((A == 0) | (r <= A), self.target,
-                                Mux(neg, self.vel - A, self.vel + A)))
-
-        # S-curve
-        m_new = Signal(signed(_W))
-        brake_new = Signal(unsigned(_W))
-        up = Signal(unsigned(_W))
+        # S-curve decision
+        m_new = Signal(signed(RAMP_W))
+        brake_new = Signal(unsigned(RAMP_W))
+        up = Signal(unsigned(RAMP_W))
         m.d.comb += up.eq(ms + J)
         with m.If(r == 0):
             m.d.comb += [m_new.eq(0), brake_new.eq(0)]
@@ -106,20 +103,19 @@ class AxisRamp(wiring.Component):
         with m.Else():
             m.d.comb += m_new.eq(Mux(ms >= J, ms - J, 0))
             m.d.comb += brake_new.eq(Mux(brake > m_new, brake - m_new, 0))
-        applied = Signal(signed(_W))
-        m.d.comb += applied.eq(Mux(m_new == 0, Mux(r < J, r, J), m_new))
-        snap = Signal()
-        m.d.comb += snap.eq((r == 0) | ((applied >= 0) & (applied >= r)))
-        scurve = Signal(signed(_W))
-        moved = Mux(neg, self.vel - applied, self.vel + applied)
-        m.d.comb += scurve.eq(Mux(snap, self.target, moved))
 
-        m.d.comb += self.vel_next.eq(Mux(J == 0, trap, scurve))
-        with m.If(self.clear):
-            m.d.sync += [a.eq(0), brake.eq(0)]
-        with m.Elif(self.step & (J != 0)):
-            with m.If(snap):
-                m.d.sync += [a.eq(0), brake.eq(0)]
-            with m.Else():
-                m.d.sync += [a.eq(Mux(neg, -m_new, m_new)), brake.eq(brake_new)]
+        # one shared velocity adder for both ramp kinds
+        amount = Signal(signed(RAMP_W))
+        snap = Signal()
+        with m.If(trapezoid):
+            m.d.comb += [amount.eq(A), snap.eq((A == 0) | (r <= A))]
+        with m.Else():
+            m.d.comb += amount.eq(Mux(m_new == 0, Mux(r < J, r, J), m_new))
+            m.d.comb += snap.eq((r == 0) | ((amount >= 0) & (amount >= r)))
+        m.d.comb += self.vel_next.eq(Mux(snap, self.target,
+                                         self.vel + Mux(neg, -amount, amount)))
+        with m.If(trapezoid):
+            m.d.comb += [self.a_next.eq(a), self.brake_next.eq(brake)]
+        with m.Elif(~snap):
+            m.d.comb += [self.a_next.eq(Mux(neg, -m_new, m_new)), self.brake_next.eq(brake_new)]
         return m

@@ -87,6 +87,7 @@ class DatapathModel:
         # control registers
         self.state = State.IDLE
         self._bad_j: int | None = None
+        self._seq, self._seq_stop, self._seq_zero = 0, False, False
         self._cursor = 0
         self.target = [0] * axes
         self.ra = [0] * axes
@@ -241,6 +242,8 @@ class DatapathModel:
             cands.append(max(end, self.now) if end >= self.now else self._next_tick(self.now))
         elif st in (State.JOG, State.STOP):
             cands.append(self._next_tick(self.now))
+        if self._seq:
+            cands.append(self.now)
         return min(cands)
 
     def run_until(self, cycle: int) -> None:
@@ -304,7 +307,9 @@ class DatapathModel:
             clear_ramp = True
             new_state = State.IDLE
             self.target = [0] * n
+            self._seq = 0
         else:
+            ramp = self._ramp_step(x, tick, st)
             if st == State.IDLE:
                 if start and not stop_any:
                     new_state = State.ARMED
@@ -357,18 +362,15 @@ class DatapathModel:
                     # the record piece keeps driving the DDS until the first Stop tick
                     new_state, clear_ramp = State.STOP, True
             elif st == State.JOG:
-                if tick:
-                    vn = self._ramp_all(x, stop=False, clear=stop_any)
-                    if all(v == 0 for v in vn) and all(t == 0 for t in self.target):
-                        new_state = State.IDLE
+                if (ramp is not None and ramp[1] and not ramp[0] and ramp[2]
+                        and all(t == 0 for t in self.target) and not jog_start):
+                    new_state = State.IDLE
                 if stop_any:
                     new_state, clear_ramp = State.STOP, True
             elif st == State.STOP:
-                if tick:
-                    vn = self._ramp_all(x, stop=True, clear=False)
-                    if all(v == 0 for v in vn):
-                        new_state = State.IDLE
-                        flush = True
+                if ramp is not None and ramp[1] and ramp[0] and ramp[2]:
+                    new_state = State.IDLE
+                    flush = True
             if (st == State.IDLE and not start) or st == State.JOG:
                 if not stop_any:
                     for a in range(n):
@@ -422,24 +424,30 @@ class DatapathModel:
         rec = self.rec
         return RecPiece(0, rec.p0[a], rec.d1[a], rec.d2[a], rec.d3[a]).poly(j)
 
-    def _ramp_all(self, x: int, stop: bool, clear: bool) -> list[int]:
-        """A Jog/Stop tick at cycle x: every axis' velocity follows the ramp."""
-        n = self.axes
-        vn = [0] * n
-        for a in range(n):
-            acc_next = self._acc_after(a, x)
-            vel = self.tracks[a].vel_at(x)
-            if stop:
-                v2, ra, rb = ramp_tick(vel, 0, self._p("stop_decel", a, x) << 6, 0,
-                                       self.ra[a], self.rb[a])
-            else:
-                v2, ra, rb = ramp_tick(vel, self.target[a],
-                                       self._p("jog_accel", a, x) << 6,
-                                       self._p("jog_jerk", a, x), self.ra[a], self.rb[a])
-            vn[a] = v2
-            self.ra[a], self.rb[a] = ra, rb
-            self.tracks[a].add(LinPiece(x + 1, acc_next, v2))
-        return vn
+    def _ramp_step(self, x: int, tick: bool, st: int) -> tuple[bool, bool, bool] | None:
+        """The time-shared ramp in cycle x: a Jog/Stop tick steps axis 0, then axis i in cycle
+        tick + i. Returns (stop mode, last axis, all velocities so far zero) or None."""
+        if tick and st in (State.JOG, State.STOP):
+            stop, cur = st == State.STOP, 0
+        elif self._seq:
+            stop, cur = self._seq_stop, self._seq
+        else:
+            return None
+        acc_next = self._acc_after(cur, x)
+        vel = self.tracks[cur].vel_at(x)
+        if stop:
+            v2, ra, rb = ramp_tick(vel, 0, self._p("stop_decel", cur, x) << 6, 0,
+                                   self.ra[cur], self.rb[cur])
+        else:
+            v2, ra, rb = ramp_tick(vel, self.target[cur], self._p("jog_accel", cur, x) << 6,
+                                   self._p("jog_jerk", cur, x), self.ra[cur], self.rb[cur])
+        self.ra[cur], self.rb[cur] = ra, rb
+        self.tracks[cur].add(LinPiece(x + 1, acc_next, v2))
+        zero = (True if cur == 0 else self._seq_zero) and v2 == 0
+        last = cur == self.axes - 1
+        self._seq = 0 if last else cur + 1
+        self._seq_stop, self._seq_zero = stop, zero
+        return stop, last, zero
 
     def _acc_after(self, a: int, x: int) -> int:
         """acc in cycle x+1 when cycle x adds the current velocity."""
