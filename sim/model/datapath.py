@@ -23,13 +23,12 @@ import heapq
 from collections import defaultdict
 from collections.abc import Sequence
 
-import numpy as np
+from sw.formats import record_words
+from sw.segments import SegmentRecord
 
-from sw.formats import ACC_FRAC, D1, D2, VELOCITY, record_words
-from sw.segments import SegmentRecord, unpack
-
-from .ramp import ramp_tick
-from .stepgen import CmdTrack, LinPiece, RecPiece, StepGenModel
+from .datapath_control import ControlMixin, State
+from .datapath_fifo import FifoModel
+from .stepgen import CmdTrack, StepGenModel
 
 __all__ = ["PARAMS", "DatapathModel", "State"]
 
@@ -38,10 +37,6 @@ PARAMS = ("step_len", "step_space", "dir_setup", "dir_hold", "vmax", "jog_vel", 
 LEVELS = ("kill", "stop_request", "inhibit_pos", "inhibit_neg")
 STROBES = ("start", "stop", "abort", "jog_start", "jog_stop", "clear_flags")
 FLAGS = ("underrun", "overflow", "timing_wait", "bad_value")
-
-
-class State:
-    IDLE, ARMED, RUN, JOG, STOP = range(5)
 
 
 class _Timeline:
@@ -66,7 +61,7 @@ class _Timeline:
         return self.c[i] if i < len(self.c) else None
 
 
-class DatapathModel:
+class DatapathModel(ControlMixin):
     """Golden model of the motion datapath (FIFO, interpolators, ramps, step generators)."""
 
     def __init__(self, axes: int = 4, tick_log2: int = 10, fifo_depth: int = 256) -> None:
@@ -99,14 +94,7 @@ class DatapathModel:
         self.records_done = 0
         self.flag_sets: list[list[int]] = [[] for _ in FLAGS]
         self.flag_clears: list[list[int]] = [[] for _ in FLAGS]
-        # FIFO
-        self.mem: list[SegmentRecord] = []  # committed, including one in prefetch
-        self.widx = 0
-        self.discard = False
-        self.cur: list[int] = []
-        self.shadow: SegmentRecord | None = None
-        self.shadow_from = 0  # cycle from which the shadow counts as valid
-        self.pf_done: int | None = None
+        self.fifo = FifoModel(axes, fifo_depth)
 
     # ---- inputs -------------------------------------------------------------------------
     def _check(self, cycle: int) -> None:
@@ -182,70 +170,10 @@ class DatapathModel:
     def _p(self, name: str, a: int, c: int) -> int:
         return self.params[(name, a)].at(c)
 
-    def _level(self, c: int) -> int:
-        # a record in prefetch still counts in memory, then in the shadow: level never dips
-        return len(self.mem) + (1 if self.shadow is not None else 0)
-
-    def _shadow_valid(self, c: int) -> bool:
-        return self.shadow is not None and c >= self.shadow_from
-
     def _set_flag(self, f: int, c: int) -> None:
         self.flag_sets[f].append(c)
 
     # ---- the run loop -------------------------------------------------------------------
-    def _next_tick(self, c: int) -> int:
-        """First tick cycle >= c."""
-        return c + ((self.T - 1 - c) % self.T)
-
-    def _first_bad_tick(self, after: int = -1) -> int | None:
-        """First tick j in 1..N-1 of the current record, at a cycle >= ``after``, where
-        |V(j)| exceeds vmax on any axis."""
-        rec = self.rec
-        assert rec is not None
-        n = rec.n_ticks
-        j_min = max(1, -(-(after - self.rec_T) // self.T))
-        if n <= j_min:
-            return None
-        j = np.arange(j_min, n, dtype=np.int64)
-        best = None
-        for a in range(self.axes):
-            vmax = self._p("vmax", a, self._cursor) << (ACC_FRAC - VELOCITY.frac)
-            p = RecPiece(0, rec.p0[a], rec.d1[a], rec.d2[a], rec.d3[a])
-            v1, v2 = p.d1 << (ACC_FRAC - D1.frac), p.d2 << (ACC_FRAC - D2.frac)
-            V = v1 + j * v2 + (j * (j - 1) // 2) * p.d3
-            bad = np.nonzero(np.abs(V) > vmax)[0]
-            if bad.size:
-                jb = int(j[bad[0]])
-                best = jb if best is None else min(best, jb)
-        return best
-
-    def _next_control(self, limit: int) -> int:
-        """The next cycle (>= now) the control logic must visit, or ``limit``."""
-        cands = [limit]
-        heap = self._input_heap
-        while heap and heap[0] not in self.inputs:
-            heapq.heappop(heap)
-        if heap:
-            cands.append(heap[0])
-        if self.pf_done is not None:
-            cands.append(self.pf_done)
-        st = self.state
-        if st == State.ARMED:
-            start = max(self.now, self.shadow_from if self.shadow is not None else self.now)
-            if self.shadow is not None:
-                cands.append(self._next_tick(start))
-        elif st == State.RUN:
-            assert self.rec is not None
-            end = self.rec_T + self.rec.n_ticks * self.T
-            if self._bad_j is not None:
-                end = min(end, self.rec_T + self._bad_j * self.T)
-            cands.append(max(end, self.now) if end >= self.now else self._next_tick(self.now))
-        elif st in (State.JOG, State.STOP):
-            cands.append(self._next_tick(self.now))
-        if self._seq:
-            cands.append(self.now)
-        return min(cands)
-
     def run_until(self, cycle: int) -> None:
         """Process every cycle < ``cycle``."""
         while True:
@@ -258,230 +186,6 @@ class DatapathModel:
         for a in range(self.axes):
             self.tracks[a].generate(cycle)
             self.sgs[a].advance(cycle)
-
-    # ---- one visited cycle --------------------------------------------------------------
-    def _cycle(self, x: int) -> None:
-        self._cursor = x
-        inp = self.inputs.pop(x, {})
-        if self.pf_done is not None and self.pf_done <= x:
-            self.pf_done = None
-        tick = x % self.T == self.T - 1
-        kill = self.levels[("kill", None)].at(x)
-        abort = "abort" in inp
-        stop_any = "stop" in inp or self.levels[("stop_request", None)].at(x)
-        start = "start" in inp
-        jog_start = inp.get("jog_start", 0)
-        jog_stop = inp.get("jog_stop", 0)
-        n = self.axes
-        sets: set[int] = set()
-        if any(self._p(t, a, x) == 0 for a in range(n)
-               for t in ("step_len", "step_space", "dir_setup", "dir_hold")):
-            sets.add(3)
-        flush = False
-        take = False
-        clear_ramp = False
-        st = self.state
-        new_state = st
-        shadow_valid = self._shadow_valid(x)
-
-        def vmax_int(a: int) -> int:
-            return self._p("vmax", a, x) << (ACC_FRAC - VELOCITY.frac)
-
-        def bad_load() -> bool:
-            rec = self.shadow
-            return any(abs(rec.d1[a] << (ACC_FRAC - D1.frac)) > vmax_int(a) for a in range(n))
-
-        def bad_jog(a: int) -> bool:
-            return abs(self._p("jog_vel", a, x) << (ACC_FRAC - VELOCITY.frac)) > vmax_int(a)
-
-        if abort and not kill:
-            self.blocks.append((x, x + 1))
-        if abort or kill:
-            for a in range(n):
-                self.tracks[a].generate(x + 1)
-                self.sgs[a].advance(x + 1)
-                S = self.tracks[a].S
-                pos = self.sgs[a].pos
-                self.tracks[a].add(LinPiece(x + 1, (pos << S) | (1 << (S - 1)), 0))
-            flush = True
-            clear_ramp = True
-            new_state = State.IDLE
-            self.target = [0] * n
-            self._seq = 0
-        else:
-            ramp = self._ramp_step(x, tick, st)
-            if st == State.IDLE:
-                if start and not stop_any:
-                    new_state = State.ARMED
-                elif jog_start and not stop_any:
-                    if any(jog_start >> a & 1 and not bad_jog(a) for a in range(n)):
-                        new_state = State.JOG
-                        clear_ramp = True
-            elif st == State.ARMED:
-                if stop_any:
-                    new_state = State.IDLE
-                    flush = True
-                elif tick and shadow_valid:
-                    if bad_load():
-                        sets.add(3)
-                        new_state, clear_ramp = State.STOP, True
-                    else:
-                        self._load(x)
-                        take = True
-                        new_state = State.RUN
-            elif st == State.RUN:
-                if "params" in inp:
-                    self._bad_j = self._first_bad_tick(after=x)
-                if tick:
-                    rec = self.rec
-                    j = (x - self.rec_T) >> self.k
-                    if self.remaining_at(x) != 1:
-                        if self._bad_j is not None and j == self._bad_j:
-                            sets.add(3)
-                            new_state, clear_ramp = State.STOP, True
-                            self._leave_record(x, j, advanced=False)
-                        # otherwise the advance is implicit in the record piece
-                    else:
-                        self.records_done += 1
-                        if shadow_valid:
-                            if bad_load():
-                                sets.add(3)
-                                new_state, clear_ramp = State.STOP, True
-                                self._leave_record(x, rec.n_ticks, advanced=False)
-                            else:
-                                self._load(x)
-                                take = True
-                        elif self.last:
-                            self._leave_record(x, rec.n_ticks, advanced=False, zero=True)
-                            new_state, clear_ramp = State.IDLE, True
-                        else:
-                            sets.add(0)
-                            new_state, clear_ramp = State.STOP, True
-                            self._leave_record(x, rec.n_ticks, advanced=False)
-                if stop_any:
-                    # the record piece keeps driving the DDS until the first Stop tick
-                    new_state, clear_ramp = State.STOP, True
-            elif st == State.JOG:
-                if (ramp is not None and ramp[1] and not ramp[0] and ramp[2]
-                        and all(t == 0 for t in self.target) and not jog_start):
-                    new_state = State.IDLE
-                if stop_any:
-                    new_state, clear_ramp = State.STOP, True
-            elif st == State.STOP:
-                if ramp is not None and ramp[1] and ramp[0] and ramp[2]:
-                    new_state = State.IDLE
-                    flush = True
-            if (st == State.IDLE and not start) or st == State.JOG:
-                if not stop_any:
-                    for a in range(n):
-                        if jog_start >> a & 1:
-                            if bad_jog(a):
-                                sets.add(3)
-                            else:
-                                jv = self._p("jog_vel", a, x)
-                                self.target[a] = jv << (ACC_FRAC - VELOCITY.frac)
-                        elif jog_stop >> a & 1:
-                            self.target[a] = 0
-            if stop_any:
-                self.target = [0] * n
-        if clear_ramp:
-            self.ra = [0] * n
-            self.rb = [0] * n
-        self._fifo_cycle(x, inp.get("word"), flush, take)
-        for f in sets:
-            self._set_flag(f, x)
-        cl = inp.get("clear_flags", 0)
-        for f in range(4):
-            if cl >> f & 1:
-                self.flag_clears[f].append(x)
-        self.state = new_state
-
-    def remaining_at(self, x: int) -> int:
-        return self.rec.n_ticks - ((x - self.rec_T) >> self.k) + 1
-
-    def _load(self, x: int) -> None:
-        rec = self.shadow
-        assert rec is not None
-        self.rec, self.rec_T = rec, x
-        self.last = rec.last
-        for a in range(self.axes):
-            self.tracks[a].add(RecPiece(x + 1, rec.p0[a], rec.d1[a], rec.d2[a], rec.d3[a]))
-        self._cursor = x
-        self._bad_j = self._first_bad_tick()
-
-    def _leave_record(self, x: int, j: int, advanced: bool, zero: bool = False) -> None:
-        """At tick cycle x (tick j of the record) the record stops driving: acc(x+1) = P(j),
-        velocity V(j-1) kept (or 0)."""
-        rec = self.rec
-        for a in range(self.axes):
-            p = RecPiece(0, rec.p0[a], rec.d1[a], rec.d2[a], rec.d3[a])
-            pj = p.poly(j)[0]
-            vprev = p.poly(j - 1)[1]
-            self.tracks[a].add(LinPiece(x + 1, pj << self.k, 0 if zero else vprev))
-        self.rec = None
-
-    def _rec_poly(self, a: int, j: int) -> tuple[int, int, int]:
-        rec = self.rec
-        return RecPiece(0, rec.p0[a], rec.d1[a], rec.d2[a], rec.d3[a]).poly(j)
-
-    def _ramp_step(self, x: int, tick: bool, st: int) -> tuple[bool, bool, bool] | None:
-        """The time-shared ramp in cycle x: a Jog/Stop tick steps axis 0, then axis i in cycle
-        tick + i. Returns (stop mode, last axis, all velocities so far zero) or None."""
-        if tick and st in (State.JOG, State.STOP):
-            stop, cur = st == State.STOP, 0
-        elif self._seq:
-            stop, cur = self._seq_stop, self._seq
-        else:
-            return None
-        acc_next = self._acc_after(cur, x)
-        vel = self.tracks[cur].vel_at(x)
-        if stop:
-            v2, ra, rb = ramp_tick(vel, 0, self._p("stop_decel", cur, x) << 6, 0,
-                                   self.ra[cur], self.rb[cur])
-        else:
-            v2, ra, rb = ramp_tick(vel, self.target[cur], self._p("jog_accel", cur, x) << 6,
-                                   self._p("jog_jerk", cur, x), self.ra[cur], self.rb[cur])
-        self.ra[cur], self.rb[cur] = ra, rb
-        self.tracks[cur].add(LinPiece(x + 1, acc_next, v2))
-        zero = (True if cur == 0 else self._seq_zero) and v2 == 0
-        last = cur == self.axes - 1
-        self._seq = 0 if last else cur + 1
-        self._seq_stop, self._seq_zero = stop, zero
-        return stop, last, zero
-
-    def _acc_after(self, a: int, x: int) -> int:
-        """acc in cycle x+1 when cycle x adds the current velocity."""
-        tr = self.tracks[a]
-        return tr.acc_at(x) + tr.vel_at(x)
-
-    # ---- FIFO -----------------------------------------------------------------------------
-    def _fifo_cycle(self, x: int, word: int | None, flush: bool, take: bool) -> None:
-        if flush:
-            self.mem, self.shadow, self.pf_done = [], None, None
-            self.widx, self.discard, self.cur = 0, False, []
-            return
-        if word is not None:
-            if self.widx == 0:
-                if self._level(x) >= self.depth:
-                    self._set_flag(1, x)
-                    self.discard = True
-                else:
-                    self.discard = False
-            if not self.discard:
-                self.cur.append(word)
-            self.widx += 1
-            if self.widx == self.W:
-                self.widx = 0
-                if not self.discard:
-                    self.mem.append(unpack(self.cur, self.axes)[0])
-                self.cur = []
-        if take:
-            self.shadow = None
-        if self.shadow is None and self.pf_done is None and self.mem:
-            # starts in cycle x+1, shadow valid from x+1+W+2
-            self.shadow = self.mem.pop(0)
-            self.shadow_from = x + 1 + self.W + 2
-            self.pf_done = self.shadow_from
 
     # ---- outputs --------------------------------------------------------------------------
     def step_edges(self, axis: int) -> list[int]:
@@ -504,7 +208,7 @@ class DatapathModel:
         return self.tracks[axis].vel_at(self.now)
 
     def fifo_level(self) -> int:
-        return self._level(self.now)
+        return self.fifo.level()
 
     def flags(self) -> int:
         """Sticky flags as the ``flags`` output shows them in cycle ``now``."""
