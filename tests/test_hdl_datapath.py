@@ -281,3 +281,64 @@ def test_max_step_rate_all_axes(length, space):
         assert len(rises) == int(n * v + 0.5), (len(rises), n * v)
         gaps = {y - x for x, y in itertools.pairwise(rises)}
         assert gaps == {period}, f"axis {a}: step intervals {sorted(gaps)} != {period} cycles"
+
+
+def random_scenario(seed: int, n_cycles: int) -> dict:
+    """Random records, strobes, levels and parameter changes at random cycles."""
+    rng = random.Random(seed)
+    script: dict = {}
+    timing = {k: rng.randint(1, 4) for k in TIMING}
+    setup_inputs(script, vmax=VMAX.to_int(rng.uniform(2, 8)), timing=timing)
+    for a in range(AXES):
+        script[0] += [("param", "stop_decel", D2.to_int(rng.choice([0, 0.05, 0.3, 2.0])), a),
+                      ("param", "jog_vel", D1.to_int(rng.uniform(-6, 6)), a),
+                      ("param", "jog_accel", D2.to_int(rng.choice([0, 0.1, 0.5])), a),
+                      ("param", "jog_jerk", rng.choice([0, JERK.to_int(0.02)]), a)]
+
+    def at(c, act):
+        script.setdefault(c, []).append(act)
+
+    c = 1
+    for _ in range(rng.randint(2, 4)):  # bursts of records
+        recs = [rec(rng.randint(1, 6), [rng.uniform(-3, 3) for _ in range(AXES)],
+                    [rng.uniform(-4, 4) for _ in range(AXES)],
+                    [rng.uniform(-0.3, 0.3) for _ in range(AXES)], last=rng.random() < 0.3)
+                for _ in range(rng.randint(1, 5))]
+        c = push(script, c, recs)
+        c += rng.randint(0, n_cycles // 4)
+    for _ in range(rng.randint(4, 12)):
+        t = rng.randint(1, n_cycles - 50)
+        kind = rng.choice(["start", "start", "stop", "abort", "kill", "stop_request", "inh",
+                           "jog", "jog_stop", "clear", "vmax", "timing"])
+        if kind in ("start", "stop", "abort"):
+            at(t, ("strobe", kind))
+        elif kind in ("kill", "stop_request"):
+            at(t, ("level", kind, 1))
+            at(t + rng.randint(1, 40), ("level", kind, 0))
+        elif kind == "inh":
+            side, a = rng.choice(["inhibit_pos", "inhibit_neg"]), rng.randrange(AXES)
+            at(t, ("level", side, 1, a))
+            at(t + rng.randint(1, 300), ("level", side, 0, a))
+        elif kind == "jog":
+            at(t, ("strobe", "jog_start", rng.randint(1, (1 << AXES) - 1)))
+        elif kind == "jog_stop":
+            at(t, ("strobe", "jog_stop", rng.randint(1, (1 << AXES) - 1)))
+        elif kind == "clear":
+            at(t, ("strobe", "clear_flags", rng.randint(1, 15)))
+        elif kind == "vmax":
+            at(t, ("param", "vmax", VMAX.to_int(rng.uniform(1, 8)), rng.randrange(AXES)))
+        else:
+            at(t, ("param", rng.choice(list(TIMING)), rng.randint(0, 5), rng.randrange(AXES)))
+    return script
+
+
+SLOW_SEEDS = [pytest.param(s, marks=pytest.mark.slow) for s in range(12, 300)]
+
+
+@pytest.mark.parametrize("seed", [*range(12), *SLOW_SEEDS])
+def test_random_control_events(seed):
+    """Records, stops, aborts, kills, stop requests, inhibits, jogs, flag clears and parameter
+    changes at random cycles: RTL and model agree on every edge and every status."""
+    n = 3000
+    rtl, model = run_both(random_scenario(seed, n), n, name=f"random{seed}")
+    compare(rtl, model)

@@ -241,6 +241,12 @@ class ControlMixin:
         tick + i. Returns (stop mode, last axis, all velocities so far zero) or None."""
         if tick and st in (State.JOG, State.STOP):
             stop, cur = st == State.STOP, 0
+            # a record left running into Stop no longer advances at ticks: freeze its current
+            # velocity on the axes whose ramp step comes later in the sequence
+            for a in range(1, self.axes):
+                tr = self.tracks[a]
+                if isinstance(tr.pieces[-1], RecPiece):
+                    tr.add(LinPiece(x + 1, self._acc_after(a, x), tr.vel_at(x)))
         elif self._seq:
             stop, cur = self._seq_stop, self._seq
         else:
