@@ -125,9 +125,12 @@ class MotionCore(wiring.Component):
         # A datapath flag is a level into the interlocks; hide it in the cycle its clear is
         # applied, so the clear is not refused as "input still active" (the datapath drops it
         # on the next cycle).
+        # ext_faults is in the interlocks' spare order (SPARE_NAMES), which is not the
+        # datapath's flag order: map by name, or timing_wait would latch as bad_value.
+        ext = [dp.flags[_DATAPATH_FLAGS.index(name)] & ~clr[len(FAULT_NAMES) + j]
+               for j, name in enumerate(SPARE_NAMES)]
         m.d.comb += [
-            ilk.ext_faults.eq(Cat(*(dp.flags[i] & ~clr[spare[i]]
-                                    for i in range(len(_DATAPATH_FLAGS))))),
+            ilk.ext_faults.eq(Cat(*ext)),
             ilk.clear.eq(clr), ilk.clear_stb.eq(clr.any()),
             dp.clear_flags.eq(Cat(*(clr[b] for b in spare))),
             ilk.watchdog_expired.eq(wdt.expired), ilk.idle.eq(dp.idle),
