@@ -126,8 +126,10 @@ def compare(rtl, model, axes=AXES):
     assert rtl["level"] == model.fifo_level(), (rtl["level"], model.fifo_level())
 
 
-def rec(n, p0, v, acc=(0.0, 0.0), jerk=(0.0, 0.0), last=False) -> SegmentRecord:
+def rec(n, p0, v, acc=None, jerk=None, last=False) -> SegmentRecord:
     """A record from float start [steps], velocity [steps/tick], d2, d3."""
+    acc = acc if acc is not None else [0.0] * len(p0)
+    jerk = jerk if jerk is not None else [0.0] * len(p0)
     return SegmentRecord(n, last, tuple(P0.to_int(x + 0.5) for x in p0),
                          tuple(D1.to_int(x) for x in v), tuple(D2.to_int(x) for x in acc),
                          tuple(D3.to_int(x) for x in jerk))
@@ -283,13 +285,13 @@ def test_max_step_rate_all_axes(length, space):
         assert gaps == {period}, f"axis {a}: step intervals {sorted(gaps)} != {period} cycles"
 
 
-def random_scenario(seed: int, n_cycles: int) -> dict:
+def random_scenario(seed: int, n_cycles: int, axes: int = AXES) -> dict:
     """Random records, strobes, levels and parameter changes at random cycles."""
     rng = random.Random(seed)
     script: dict = {}
     timing = {k: rng.randint(1, 4) for k in TIMING}
-    setup_inputs(script, vmax=VMAX.to_int(rng.uniform(2, 8)), timing=timing)
-    for a in range(AXES):
+    setup_inputs(script, axes=axes, vmax=VMAX.to_int(rng.uniform(2, 8)), timing=timing)
+    for a in range(axes):
         script[0] += [("param", "stop_decel", D2.to_int(rng.choice([0, 0.05, 0.3, 2.0])), a),
                       ("param", "jog_vel", D1.to_int(rng.uniform(-6, 6)), a),
                       ("param", "jog_accel", D2.to_int(rng.choice([0, 0.1, 0.5])), a),
@@ -300,9 +302,9 @@ def random_scenario(seed: int, n_cycles: int) -> dict:
 
     c = 1
     for _ in range(rng.randint(2, 4)):  # bursts of records
-        recs = [rec(rng.randint(1, 6), [rng.uniform(-3, 3) for _ in range(AXES)],
-                    [rng.uniform(-4, 4) for _ in range(AXES)],
-                    [rng.uniform(-0.3, 0.3) for _ in range(AXES)], last=rng.random() < 0.3)
+        recs = [rec(rng.randint(1, 6), [rng.uniform(-3, 3) for _ in range(axes)],
+                    [rng.uniform(-4, 4) for _ in range(axes)],
+                    [rng.uniform(-0.3, 0.3) for _ in range(axes)], last=rng.random() < 0.3)
                 for _ in range(rng.randint(1, 5))]
         c = push(script, c, recs)
         c += rng.randint(0, n_cycles // 4)
@@ -316,19 +318,19 @@ def random_scenario(seed: int, n_cycles: int) -> dict:
             at(t, ("level", kind, 1))
             at(t + rng.randint(1, 40), ("level", kind, 0))
         elif kind == "inh":
-            side, a = rng.choice(["inhibit_pos", "inhibit_neg"]), rng.randrange(AXES)
+            side, a = rng.choice(["inhibit_pos", "inhibit_neg"]), rng.randrange(axes)
             at(t, ("level", side, 1, a))
             at(t + rng.randint(1, 300), ("level", side, 0, a))
         elif kind == "jog":
-            at(t, ("strobe", "jog_start", rng.randint(1, (1 << AXES) - 1)))
+            at(t, ("strobe", "jog_start", rng.randint(1, (1 << axes) - 1)))
         elif kind == "jog_stop":
-            at(t, ("strobe", "jog_stop", rng.randint(1, (1 << AXES) - 1)))
+            at(t, ("strobe", "jog_stop", rng.randint(1, (1 << axes) - 1)))
         elif kind == "clear":
             at(t, ("strobe", "clear_flags", rng.randint(1, 15)))
         elif kind == "vmax":
-            at(t, ("param", "vmax", VMAX.to_int(rng.uniform(1, 8)), rng.randrange(AXES)))
+            at(t, ("param", "vmax", VMAX.to_int(rng.uniform(1, 8)), rng.randrange(axes)))
         else:
-            at(t, ("param", rng.choice(list(TIMING)), rng.randint(0, 5), rng.randrange(AXES)))
+            at(t, ("param", rng.choice(list(TIMING)), rng.randint(0, 5), rng.randrange(axes)))
     return script
 
 
@@ -342,3 +344,12 @@ def test_random_control_events(seed):
     n = 3000
     rtl, model = run_both(random_scenario(seed, n), n, name=f"random{seed}")
     compare(rtl, model)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_control_events_4_axes(seed):
+    """The same with 4 axes, so the time-shared ramp runs its full 4-cycle sequence."""
+    n = 3000
+    rtl, model = run_both(random_scenario(1000 + seed, n, axes=4), n, axes=4, tick_log2=5,
+                          depth=4, name=f"random4_{seed}")
+    compare(rtl, model, axes=4)
