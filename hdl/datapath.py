@@ -20,10 +20,15 @@ Cycle rules (the golden model ``sim.model.datapath`` implements exactly these)
   new increment is not applied and a controlled stop starts from the current, legal velocity.
   A jog target beyond ``vmax`` is refused at ``jog_start`` (the axis keeps its old target).
   A step timing value of 0 also raises ``bad_value`` (it acts as 1).
-- Jog, at a tick: each axis ramps toward its target (jog accel, jerk); when every axis is at
-  velocity 0 with target 0 → Idle. ``jog_stop[i]`` sets the target to 0.
-- ``stop`` / ``stop_request`` in Armed → Idle (flush); in Run or Jog → Stop: at each tick
-  every axis ramps to 0 at its ``stop_decel`` (trapezoid); when all are 0 → Idle + flush.
+- Ramp sequence: one ramp unit is time-shared. A tick in Jog or Stop steps axis 0 in the tick
+  cycle and axis ``i`` in cycle ``tick + i`` (its velocity changes at the end of that cycle);
+  the mode (jog or stop) is latched at the tick; the decision to go Idle is taken in the
+  cycle of the last axis. A record left running into Stop does not advance any more.
+- Jog: each axis ramps toward its target (jog accel, jerk); when every axis ends its step at
+  velocity 0 with all targets 0 (and no ``jog_start`` in that cycle) → Idle. ``jog_stop[i]``
+  sets the target to 0.
+- ``stop`` / ``stop_request`` in Armed → Idle (flush); in Run or Jog → Stop: every axis ramps
+  to 0 at its ``stop_decel`` (trapezoid); when all are 0 → Idle + flush.
 - End of program vs underrun: the ``last`` flag of the record header.
 
 Velocities, accelerations and jerks at the ports use the formats of :mod:`sw.formats`
