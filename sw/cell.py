@@ -77,14 +77,15 @@ MovePlanner = Callable[[str, tuple[int, ...]], "PlannedMove | Awaitable[PlannedM
 
 
 def _positive(name: str, v: object, zero_ok: bool = False) -> float:
-    if type(v) not in (int, float) or not math.isfinite(v) or v < 0 or (v == 0 and not zero_ok):
+    if (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0
+            or (v == 0 and not zero_ok)):
         what = "a non-negative" if zero_ok else "a positive"
         raise CellError(f"{name} must be {what} finite number, not {v!r}")
     return float(v)
 
 
 def _per_axis(name: str, v: float | Sequence[float], n: int, zero_ok: bool) -> tuple[float, ...]:
-    vals = [v] * n if type(v) in (int, float) else list(v)  # type: ignore[arg-type]
+    vals = [v] * n if isinstance(v, (int, float)) else list(v)
     if len(vals) != n:
         raise CellError(f"{name} must be one number or {n} of them, not {v!r}")
     return tuple(_positive(f"{name}[{i}]", x, zero_ok) for i, x in enumerate(vals))
