@@ -471,3 +471,29 @@ def test_work_cycle_fault_in_move_reset_refused_then_resume_only_on_start() -> N
     assert sup.boxes_done == 2 and fab.pos == list(POINTS["lift"]), (sup.boxes_done, fab.pos)
     gripper = names_written(fab, "OUTPUTS")
     assert gripper == [1, 1, 0, 1, 0], gripper
+
+
+# -- PointMovePlanner ------------------------------------------------------------------------
+def test_point_move_planner_ends_on_the_point_within_limits() -> None:
+    from sw.bounds import rest_to_rest_vaj
+    from sw.cell import PointMovePlanner
+    from sw.segments import records_positions, unpack
+
+    spu = [100.0, 100.0, 100.0, 200.0]
+    planner = PointMovePlanner({"p": (12.345, -3.0, 7.5, 45.0)}, [200.0] * 4, [2000.0] * 4,
+                               [40000.0] * 4, spu, TICK_HZ, method="baseline")
+    move = planner("p", (0, 0, 0, 0))
+    # By hand: 12.345 mm x 100 = 1234.5 -> 1234 or 1235; the others exact.
+    assert move.target_steps[1:] == (-300, 750, 9000) and move.target_steps[0] in (1234, 1235)
+    records = unpack(list(move.words), 4)
+    # 4 words per axis, the header in their spare nibbles: 16 words per record.
+    assert len(move.words) == 16 * len(records) and move.record_words == 16, len(move.words)
+    end = records_positions(records)[-1].tolist()
+    assert end == list(move.target_steps), (end, move.target_steps)
+    n_ticks = sum(r.n_ticks for r in records)
+    assert n_ticks == round(move.duration_s * TICK_HZ), (n_ticks, move.duration_s)
+    t_min = rest_to_rest_vaj(45.0, 200.0, 2000.0, 40000.0)  # r: the longest move
+    assert move.duration_s >= t_min, (move.duration_s, t_min)
+    assert planner("p", move.target_steps).words == ()
+    with pytest.raises(CellError, match="Unknown point 'q'; known: p"):
+        planner("q", (0, 0, 0, 0))
