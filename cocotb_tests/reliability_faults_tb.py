@@ -58,8 +58,8 @@ async def watchdog_silence_stops_and_latches(dut: Any) -> None:
         await tb.configure()
         await tb.drv.write("WDT_PERIOD", cycles=period)
         await tb.drv.kick()
-        await tb.jog(0, 3.0, 0.1)
-        await tb.jog(1, -2.0, 0.1)
+        await tb.jog(0, 3.0)  # at speed at once: steps right up to the expiry
+        await tb.jog(1, -2.0, 0.1)  # still ramping
         for _ in range(4):  # kicks in time: no fault
             await tb.cycles(period // 3)
             await tb.drv.kick()
