@@ -1,0 +1,36 @@
+"""pytest wrapper: the MotionCore RTL against the full-core golden model, edge- and read-exact
+(Icarus by default, ``SIM=verilator`` too), at two parameter settings."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from hdl.top import MotionCore
+from sim.runner import BUILD_ROOT, run_cocotb, simulator
+
+SETTINGS = [
+    # clk_hz, tick_log2, fifo_depth, segments, position jumps (pulse-timing waits)
+    (1_000_000, 6, 32, 200, False),
+    (1_000_000, 5, 16, 200, True),
+]
+
+
+@pytest.mark.parametrize(("clk_hz", "tick_log2", "fifo_depth", "segments", "jumps"), SETTINGS)
+def test_core_model(clk_hz: int, tick_log2: int, fifo_depth: int, segments: int,
+                    jumps: bool) -> None:
+    core = MotionCore(clk_hz=clk_hz, tick_log2=tick_log2, fifo_depth=fifo_depth)
+    name = f"core_model_t{tick_log2}_f{fifo_depth}_j{int(jumps)}"
+    figures = BUILD_ROOT / f"{name}_{simulator()}.json"
+    figures.unlink(missing_ok=True)
+    run_cocotb(
+        name, core, "cocotb_tests.core_model_tb", hdl_clock_ns=round(1e9 / clk_hz),
+        extra_env={"PM_CLK_HZ": str(clk_hz), "PM_TICK_LOG2": str(tick_log2),
+                   "PM_FIFO_DEPTH": str(fifo_depth), "PM_N_SEGMENTS": str(segments),
+                   "PM_JUMPS": str(int(jumps)), "PM_FIGURES": str(figures)},
+    )
+    got = json.loads(figures.read_text())
+    print(f"RTL vs model: {got}")
+    assert got["edge_mismatches"] == 0 and got["read_mismatches"] == 0, got
+    assert got["edges_compared"] > 1000, got
