@@ -396,10 +396,10 @@ class PointMovePlanner:
             raise CellError(f"Unknown point {point_name!r}; known: {', '.join(self._points)}")
         start = np.asarray(start_steps, dtype=float) / self._spu
         target = self._points[point_name]
-        target_steps = tuple(int(v) for v in np.round(target * self._spu))
         rw = record_words(len(self._spu))
-        if target_steps == tuple(start_steps):
-            return PlannedMove((), rw, target_steps, 0.0)
+        # Within half a step on every axis the counters already are where a move would end.
+        if np.all(np.abs(np.asarray(start_steps) - target * self._spu) <= 0.5):
+            return PlannedMove((), rw, tuple(start_steps), 0.0)
         problem = PlanProblem(np.stack([start, target]), *self._lim)
         res = plan_problem(problem, self._method, kinds=("stop", "stop"), show_progress=False,
                            tick_hz=self._tick_hz)
