@@ -11,6 +11,7 @@ from collections.abc import Coroutine
 from typing import Any
 
 import numpy as np
+import pytest
 
 from sim.model.bus import ModelBus
 from sim.model.core import CoreModel
@@ -95,7 +96,21 @@ async def setup(clock: SharedClock) -> tuple[MotionDriver, DriverCell, PointMove
     return d, DriverCell(d, planner, poll_s=0.005, gripper_settle_s=0.05), planner
 
 
-def test_work_cycle_on_the_golden_model_with_an_estop_in_move() -> None:
+# (state the fault hits, pin, active value, idle value, cause, axis): the E-stop while carrying,
+# the z lower limit switch on the way down to the pick point, an x servo alarm while lifting.
+# Pins are active-low (INPUT_POLARITY reset); per-axis pins are masks (bit n = axis n).
+FAULT_CASES = [
+    (State.Move, "estop_n", 0, 1, FaultCause.ESTOP, None),
+    (State.LowerZ, "limit_min", 0b1011, 0b1111, FaultCause.Z_LIMIT_LOW, 2),
+    (State.Lift, "alarm", 0b1110, 0b1111, FaultCause.SERVO_ALARM, 0),
+]
+
+
+@pytest.mark.parametrize(("state", "pin", "active", "idle", "cause", "axis"), FAULT_CASES,
+                         ids=[c[4].name for c in FAULT_CASES])
+def test_work_cycle_on_the_golden_model_with_a_fault(state: State, pin: str, active: int,
+                                                      idle: int, cause: FaultCause,
+                                                      axis: int | None) -> None:
     core = CoreModel()
     bus = ModelBus(core)
     clock = SharedClock(bus)
@@ -105,12 +120,14 @@ def test_work_cycle_on_the_golden_model_with_an_estop_in_move() -> None:
         d, cell, _ = await setup(clock)
         sup = Supervisor(cell, [BOX], home="home", clock=lambda: clock.time_s)
 
-        async def until(state: State, limit: int = 20) -> None:
+        async def until(target: State, limit: int = 20) -> None:
             for _ in range(limit):
-                if sup.state is state:
+                if sup.state is target:
                     return
+                if sup.state is State.Lift:
+                    bus.set_pin("material", 0)  # the item leaves the sensor with the gripper
                 await sup.step()
-            raise AssertionError(f"never reached {state}: {sup.log}")
+            raise AssertionError(f"never reached {target}: {sup.log}")
 
         sup.start()
         await until(State.WaitMaterial)
@@ -119,15 +136,14 @@ def test_work_cycle_on_the_golden_model_with_an_estop_in_move() -> None:
         bus.set_pin("material", 1, at_s=t_item)
         await sup.step()  # WaitMaterial -> LowerZ on the sensor's rising edge
         seen["material_dt"] = sup.log[-1].time_s - t_item
-        await sup.step()  # LowerZ: z down to the pick point
-        seen["pick"] = await d.positions()
-        await sup.step()  # CloseGripper
-        seen["gripper_closed"] = core.gripper_changes[-1][1]
-        await sup.step()  # Lift
-        bus.set_pin("material", 0)  # the item left the sensor with the gripper
-        assert sup.state is State.Move, sup.log
-        # E-stop 60 ms into the move above the place point.
-        bus.set_pin("estop_n", 0, at_s=clock.time_s + 0.06)
+        if state is not State.LowerZ:
+            await sup.step()  # LowerZ: z down to the pick point
+            seen["pick"] = await d.positions()
+            await sup.step()  # CloseGripper
+            seen["gripper_closed"] = core.gripper_changes[-1][1]
+        await until(state)
+        # The fault 60 ms into the state's move.
+        bus.set_pin(pin, active, at_s=clock.time_s + 0.06)
         await sup.step()
         seen["fault"] = (sup.state, sup.last_fault, sup.log[-1].detail)
         stop_pos = await d.positions()
@@ -140,18 +156,18 @@ def test_work_cycle_on_the_golden_model_with_an_estop_in_move() -> None:
             seen["refused"] = None
         except SupervisorError as exc:
             seen["refused"] = str(exc)
-        bus.set_pin("estop_n", 1)
+        bus.set_pin(pin, idle)
         await clock.sleep(0.01)  # past the debounce
-        await sup.reset()  # acknowledges the latched E-stop (and the unpetted watchdog)
+        await sup.reset()  # acknowledges the latched fault (and the unpetted watchdog)
         await sup.step()
         assert sup.state is State.Idle, sup.log
-        idle = asyncio.ensure_future(sup.step())
+        idle_step = asyncio.ensure_future(sup.step())
         before = await d.positions()
         await clock.sleep(1.0)
-        seen["idle"] = (idle.done(), before, await d.positions())
-        bus.set_pin("material", 1)  # the operator puts the item back
+        seen["idle"] = (idle_step.done(), before, await d.positions())
+        bus.set_pin("material", 1)  # the item is (back) at the pick station
         sup.start()
-        await idle
+        await idle_step
         while sup.state is not State.Idle:  # home, the whole box again, then no more boxes
             await sup.step()
         seen["end"] = await d.positions()
@@ -161,22 +177,24 @@ def test_work_cycle_on_the_golden_model_with_an_estop_in_move() -> None:
     sup = run(clock, go())
     assert seen["home"] == STEPS["home"], seen["home"]
     assert 0 <= seen["material_dt"] <= 0.01, f"item seen {seen['material_dt']} s after arrival"
-    assert seen["pick"] == STEPS["pick"], (seen["pick"], STEPS["pick"])
-    assert seen["gripper_closed"] == 1
-    state, fault, detail = seen["fault"]
-    assert state is State.Fault and fault.cause is FaultCause.ESTOP, (state, fault)
+    if state is not State.LowerZ:
+        assert seen["pick"] == STEPS["pick"], (seen["pick"], STEPS["pick"])
+        assert seen["gripper_closed"] == 1
+    got_state, fault, detail = seen["fault"]
+    assert got_state is State.Fault and fault.cause is cause and fault.axis == axis, \
+        (got_state, fault)
     assert detail == f"motion stopped: {StopMode.IMMEDIATE.name}", detail
     stop_pos, later, edges, edges_later = seen["stopped"]
     assert stop_pos == later and edges == edges_later, seen["stopped"]
-    assert stop_pos != STEPS["above"] and stop_pos != STEPS["lift"], (stop_pos, STEPS)
-    assert seen["refused"] and "emergency stop" in seen["refused"], seen["refused"]
+    assert stop_pos not in [STEPS[p] for p in POINTS], (stop_pos, STEPS)
+    assert seen["refused"] and cause.value in seen["refused"], seen["refused"]
     done, before, after = seen["idle"]
     assert not done and before == after, seen["idle"]
     assert seen["end"] == STEPS["lift"] and sup.boxes_done == 1, (seen["end"], sup.boxes_done)
     # timing_wait (a step delayed a cycle to honour dir setup at a reversal) is informational.
     assert seen["faults_end"] <= {"timing_wait"}, seen["faults_end"]
-    # Gripper output: closed for the first try, kept closed through the fault (the box is
-    # held, not dropped), closed again on the retry, open at the place point.
+    # Gripper output: closed once (kept closed through a fault: a held box is not dropped),
+    # open at the place point.
     assert [v for _, v in core.gripper_changes] == [0, 1, 0], core.gripper_changes
     events = [e.event.name for e in sup.log]
     assert events.count("START") == 2 and events.count("RESET") == 1, events
