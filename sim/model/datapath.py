@@ -77,6 +77,8 @@ class DatapathModel(ControlMixin):
             self.levels[("inhibit_pos", a)] = _Timeline()
             self.levels[("inhibit_neg", a)] = _Timeline()
         self.blocks: list[tuple[int, int]] = []  # abort cycles as [c, c+1)
+        # per axis, every cycle where kill, an abort block or one of its inhibits changes
+        self._level_changes: list[list[int]] = [[] for _ in range(axes)]
         self.tracks = [CmdTrack(tick_log2) for _ in range(axes)]
         self.sgs = [self._make_sg(a) for a in range(axes)]
         # control registers
@@ -118,6 +120,8 @@ class DatapathModel(ControlMixin):
         if key not in self.levels:
             raise ValueError(f"Level must be one of {LEVELS} (inhibits with an axis), not {name!r}")
         self.levels[key].set(cycle, int(bool(value)))
+        for a in range(self.axes) if key[1] is None else (key[1],):
+            self._note_level_change(a, cycle)
         self._inputs(cycle)["levels"] = True
 
     def push_word(self, cycle: int, word: int) -> None:
@@ -145,6 +149,12 @@ class DatapathModel(ControlMixin):
         i = bisect.bisect_right(self.blocks, (c, c + 1)) - 1
         return i >= 0 and self.blocks[i][0] <= c < self.blocks[i][1]
 
+    def _note_level_change(self, a: int, cycle: int) -> None:
+        lst = self._level_changes[a]
+        i = bisect.bisect_left(lst, cycle)
+        if i == len(lst) or lst[i] != cycle:
+            lst.insert(i, cycle)
+
     def _make_sg(self, a: int) -> StepGenModel:
         def timing(name: str, c: int) -> int:
             return self.params[(name, a)].at(c)
@@ -152,18 +162,11 @@ class DatapathModel(ControlMixin):
         def inhibit(side: str, c: int) -> int:
             return self.levels[(f"inhibit_{side}", a)].at(c)
 
+        changes = self._level_changes[a]
+
         def next_level_change(c: int) -> int | None:
-            cands = [tl.next_change(c) for tl in (self.levels[("kill", None)],
-                                                   self.levels[("inhibit_pos", a)],
-                                                   self.levels[("inhibit_neg", a)])]
-            i = bisect.bisect_right(self.blocks, (c, c + 1))
-            for j in (i - 1, i):
-                if 0 <= j < len(self.blocks):
-                    for x in self.blocks[j]:
-                        if x > c:
-                            cands.append(x)
-            cands = [x for x in cands if x is not None and x > c]
-            return min(cands) if cands else None
+            i = bisect.bisect_right(changes, c)
+            return changes[i] if i < len(changes) else None
 
         return StepGenModel(self.tracks[a], timing, self._block, inhibit, next_level_change)
 

@@ -111,6 +111,9 @@ class ControlMixin:
 
         if abort and not kill:
             self.blocks.append((x, x + 1))
+            for a in range(n):
+                self._note_level_change(a, x)
+                self._note_level_change(a, x + 1)
         if abort or kill:
             for a in range(n):
                 self.tracks[a].generate(x + 1)
