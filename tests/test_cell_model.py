@@ -5,6 +5,7 @@ refused while it is pressed, Idle holds still until start, then the box is place
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import heapq
 import itertools
 from collections.abc import Coroutine
@@ -198,6 +199,37 @@ def test_work_cycle_on_the_golden_model_with_a_fault(state: State, pin: str, act
     assert [v for _, v in core.gripper_changes] == [0, 1, 0], core.gripper_changes
     events = [e.event.name for e in sup.log]
     assert events.count("START") == 2 and events.count("RESET") == 1, events
+
+
+def test_cancelled_move_then_ramp_stop_brings_the_axes_to_rest_on_the_model() -> None:
+    """What the supervisor does on a host-side fault: cancel the move, stop_motion(RAMP)."""
+    core = CoreModel()
+    bus = ModelBus(core)
+    clock = SharedClock(bus)
+
+    async def go() -> tuple[float, float, list[int], dict[str, int], int, list[int]]:
+        d, cell, _ = await setup(clock)
+        move = asyncio.ensure_future(cell.move_to("home"))  # a 0.45 s move, z up 4000 steps
+        await clock.sleep(0.1)
+        move.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await move
+        t_stop = clock.time_s
+        await cell.stop_motion(StopMode.RAMP)
+        t_rest = clock.time_s
+        rest = await d.positions()
+        await clock.sleep(0.3)
+        return t_stop, t_rest, rest, await d.status(), await d.fifo_level(), await d.positions()
+
+    t_stop, t_rest, rest, status, level, later = run(clock, go())
+    edges = np.array(core.step_edges(2)) / core.clk_hz  # [s]
+    ramp = int(np.sum((edges > t_stop) & (edges <= t_rest)))
+    # z decelerates at its STOP_DECEL (2e5 steps/s^2): it keeps stepping after the stop and is
+    # at rest when stop_motion returns, short of home; nothing is left queued.
+    assert ramp > 0 and not np.any(edges > t_rest), (ramp, edges[-3:], t_rest)
+    assert t_rest - t_stop < 0.2 and rest == later and 0 < rest[2] < STEPS["home"][2], \
+        (t_stop, t_rest, rest, later)
+    assert status["state"] == 0 and level == 0, (status, level)
 
 
 def test_teach_session_jogs_the_model_and_records_its_position_counters(tmp_path) -> None:
