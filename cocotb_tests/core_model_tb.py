@@ -185,6 +185,13 @@ def random_records(rng: random.Random, n: int, vmax: float, jumps: bool) -> list
     return recs
 
 
+async def snapshot(drv: MotionDriver) -> None:
+    """Read every register once, in address order (64-bit pairs LO then HI): positions,
+    velocities, axis status, ticks, IRQ status... all compared with the model."""
+    for reg in REGMAP:
+        await drv.bus.read(reg.offset)
+
+
 async def stream(drv: MotionDriver, recs: list[SegmentRecord], poll_s: float) -> dict:
     """Keep the FIFO topped up (never overflowing) until every record is queued; unlike
     ``play`` it carries on through faults (it clears them and restarts), so the session stays
@@ -192,8 +199,11 @@ async def stream(drv: MotionDriver, recs: list[SegmentRecord], poll_s: float) ->
     words = pack(recs)
     w = record_words(AXES)
     depth = drv.info.fifo_depth_records
-    pos, started, faults = 0, False, []
+    pos, started, faults, polls = 0, False, [], 0
     while pos < len(words):
+        polls += 1
+        if polls % 25 == 5:
+            await snapshot(drv)
         level = await drv.fifo_level()
         n = min((depth - level) * w, len(words) - pos)
         await drv.push_words(words[pos:pos + n])
@@ -246,15 +256,20 @@ async def host_session(tb: TB) -> dict:
     # Jogs: trapezoid on axis 0, S-curve on axis 1, then a controlled stop of both.
     await drv.jog(0, 0.5 * tick_hz, 0.01 * tick_hz**2)
     await drv.jog(1, -0.3 * tick_hz, 0.01 * tick_hz**2, 0.0005 * tick_hz**3)
-    await drv.bus.sleep(0.004)
+    await drv.bus.sleep(0.002)
+    await snapshot(drv)  # mid-ramp
+    await drv.bus.sleep(0.002)
     await drv.kick()
     await drv.stop()
+    await drv.bus.sleep(0.0002)
+    await snapshot(drv)  # decelerating
     await wait_idle(drv, 0.0005)
     # A limit switch (axis 2, max side) trips during a positive jog; clear, jog away.
     await drv.jog(2, 0.4 * tick_hz, 0.02 * tick_hz**2)
     await drv.bus.sleep(0.002)
     await tb.set_pin("limit_max", 0b1011)
     await drv.bus.sleep(0.001)
+    await snapshot(drv)  # tripped
     await drv.kick()
     await drv.clear_faults()
     await drv.jog(2, -0.2 * tick_hz, 0.02 * tick_hz**2)
@@ -264,6 +279,7 @@ async def host_session(tb: TB) -> dict:
     # E-stop during the jog: immediate stop; released, cleared, motion stays stopped.
     await tb.set_pin("estop_n", 0)
     await drv.bus.sleep(0.0003)
+    await snapshot(drv)  # E-stop held
     await tb.set_pin("estop_n", 1)
     await drv.bus.sleep(0.0003)
     await drv.kick()
@@ -281,8 +297,7 @@ async def host_session(tb: TB) -> dict:
     except BusError:
         pass
     await drv.bus.sleep(0.0002)
-    for reg in REGMAP:  # every register once, in address order
-        await drv.bus.read(reg.offset)
+    await snapshot(drv)  # the final state
     return rep
 
 

@@ -553,3 +553,73 @@ def test_paper_trajectory_wall_time() -> None:
     assert out["pos"] == want, f"positions {out['pos']}, planned {want}"
     assert out["faults"] == set(), out["faults"]
     assert out["wall_s"] < 10.0, f"model took {out['wall_s']:.2f} s (target 5 s)"
+
+
+def test_play_short_move_reaches_every_waypoint_end() -> None:
+    """``MotionDriver.play`` itself (the move of ``cocotb_tests/core_tb.py``) on the model:
+    the counters end on the plan, no fault, and the pin edges add up to the positions."""
+    spu = np.array([100.0, 100.0, 100.0, 50.0])
+    q = np.array([[0, 0, 0, 0], [1.0, -0.5, 0.3, 0.2], [2.0, -1.0, 0.1, 0.4],
+                  [1.5, -0.2, 0.6, 0.0]])
+    h = np.array([0.02, 0.015, 0.02])
+    recs = quantise(bspline_trajectory(q, h), spu, TICK_HZ)
+    words = pack(recs)
+    out: dict = {}
+
+    async def body(drv: MotionDriver, bus: ModelBus) -> None:
+        out["report"] = await drv.play(words, record_words(AXES), poll_s=0.002)
+        await drv.wait_idle(timeout_s=1.0, poll_s=0.002)
+        out["pos"] = await drv.positions()
+        out["faults"] = await drv.faults()
+
+    bus = session(body, depth=32)
+    want = [round(x) for x in q[-1] * spu]
+    assert out["pos"] == want, f"positions {out['pos']}, planned {want}"
+    assert out["faults"] == set(), out["faults"]
+    for a in range(AXES):  # signed pin count: rises with dir high count +1
+        rises, dirs = bus.core.step_edges(a), bus.core.dir_edges(a)
+        net = sum(1 if value_before(dirs, r) else -1 for r in rises)
+        assert net == want[a], f"axis {a}: pins say {net} steps, planned {want[a]}"
+
+
+def value_before(changes: list[tuple[int, int]], cycle: int) -> int:
+    """Level of a change list (first cycle with the new level, level) in ``cycle``."""
+    level = 0
+    for c, v in changes:
+        if c > cycle:
+            break
+        level = v
+    return level
+
+
+def test_irq_output_follows_enabled_sources() -> None:
+    """IRQ pin: the FIFO-low source while below the low-water mark (when enabled) and the
+    material event until cleared."""
+    out: dict = {}
+
+    async def body(drv: MotionDriver, bus: ModelBus) -> None:
+        await drv.write("FIFO_LOW_WATER", records=2)
+        out["c_en"] = bus.cycle
+        await drv.write("IRQ_ENABLE", fifo_low=1)
+        await bus.sleep(0.001)
+        out["status"] = await drv.read("IRQ_STATUS")
+        await drv.write("IRQ_ENABLE", material=1)  # fifo_low off again
+        out["c_off"] = bus.cycle
+        bus.set_pin("material", 1)
+        await bus.sleep(0.001)
+        out["event"] = await drv.read("MATERIAL_EVENT")
+        await drv.write("MATERIAL_EVENT", event=1)
+        out["c_clr"] = bus.cycle
+        await bus.sleep(0.001)
+        out["after"] = await drv.read("IRQ_STATUS")
+
+    bus = session(body)
+    irq = bus.core.irq_changes
+    assert out["status"]["fifo_low"] == 1, out["status"]
+    assert out["event"] == {"event": 1} and out["after"]["material"] == 0, out
+    # The IRQ_ENABLE write's strobe is the cycle after the call began; effect one later.
+    assert irq[1] == (out["c_en"] + 2, 1), irq
+    assert [v for _, v in irq] == [0, 1, 0, 1, 0], irq
+    # The clear call returned 2 cycles after its strobe; the bank's clear pulse acts one cycle
+    # after the strobe and the event register drops one cycle later: the cycle of the return.
+    assert irq[-1][0] == out["c_clr"], (irq, out["c_clr"])
