@@ -102,9 +102,11 @@ def _fails(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
     (["--methods", "baseline,fast"], "argument --methods: must be a comma-separated list"),
     (["--approach-height", "20"], "--approach-height: Approach height must exceed the box "
                                   "height 25.0"),
-    (["--pick", "500", "0", "0", "0"], "pick waypoint: x = 500.0 is outside the travel range "
-                                       "-180.0..180.0"),
-    (["--origin", "100", "-60", "-100"], "is outside the travel range"),
+    (["--pick", "500", "0", "0", "0"], "--pick, --approach-height: Box 0 (layer 0, row 0, "
+                                       "column 0) pick waypoint: x = 500.0 is outside the "
+                                       "travel range -180.0..180.0"),
+    (["--origin", "100", "-60", "-100"], "--origin, --box-size, --rows, --columns, --layers, "
+                                         "--approach-height: Box 2 "),
 ])
 def test_bad_arguments_exit_2_naming_the_argument(capsys, argv: list[str], needle: str) -> None:
     err = _fails(capsys, argv)

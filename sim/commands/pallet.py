@@ -121,6 +121,13 @@ def _named(exc: PalletError) -> str:
     for field, option in _OPTION_OF.items():
         if re.match(rf"{re.escape(field)}\b", msg):
             return f"{option}: {msg}"
+    # A waypoint outside the travel: the pick station's are set by --pick (and the approach
+    # height), the pallet's by where and how high the stack is.
+    role = re.search(r"\) (\w+) waypoint:", msg)
+    if role:
+        opts = ("--pick, --approach-height" if role.group(1) in ("pick", "lift", "return")
+                else "--origin, --box-size, --rows, --columns, --layers, --approach-height")
+        return f"{opts}: {msg}"
     return msg
 
 
