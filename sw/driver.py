@@ -277,7 +277,7 @@ class MotionDriver:
                 started = True
             if kick:
                 await self.kick()
-            faults = await self.faults()
+            faults = await self.stopping_faults()
             if faults:
                 report.faults = tuple(sorted(faults))
                 raise DriverError(f"fault while streaming: {', '.join(report.faults)}")
@@ -313,12 +313,25 @@ class MotionDriver:
     async def positions(self) -> list[int]:
         return [await self.position(a) for a in range(self.regmap.axes)]
 
+    async def velocity_steps_s(self, axis: int) -> float:
+        """Current commanded velocity of ``axis`` [steps/s] (the DDS increment per tick)."""
+        raw = await self.read_wide(f"AXIS{self._axis(axis)}_VEL")
+        return formats.VEL_ACC.lsb * raw * self._core().tick_hz
+
     async def status(self) -> dict[str, int]:
         return await self.read("STATUS")
 
     async def faults(self) -> set[str]:
         """Names of the sticky fault bits that are set."""
         return {k for k, v in (await self.read("FAULT")).items() if v}
+
+    async def stopping_faults(self) -> set[str]:
+        """The set fault bits that stop motion (``FAULT_STOP_ENABLE``; E-stop always does).
+
+        The others (by default ``timing_wait``: a step was delayed to honour the step/dir
+        timing) are warnings: latched and reported, but motion goes on."""
+        stops = await self.read("FAULT_STOP_ENABLE")
+        return {n for n in await self.faults() if n == "estop" or stops.get(n)}
 
     async def fault_cause(self) -> dict[str, int]:
         return await self.read("FAULT_CAUSE")
