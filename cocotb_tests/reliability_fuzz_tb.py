@@ -174,6 +174,7 @@ async def register_fuzz(dut: Any) -> None:
     assert pos == prog.end_steps, f"after the fuzz a program ends at {pos}, planned " \
         f"{prog.end_steps}"
     tb.assert_no_violations()
-    record_figures("fuzz", {"scenarios": 1, "transactions": done, "bursts": bursts,
+    record_figures("fuzz", {"scenarios": done, "transactions": done, "bursts": bursts,
                             "faults": fz.counts["slverr"], "violations": 0,
+                            "pulses_checked": tb.mon.checked_pulses,
                             "registers_checked": checks, **fz.counts})

@@ -90,6 +90,7 @@ async def lossy_configuration(dut: Any) -> None:
     assert link.stats.detections > 0, f"no fault detected; injected {faulty.counts()}"
     record_figures("link_config", {"scenarios": 1, "faults": sum(faulty.counts().values()),
                                    "injected": faulty.counts(), "violations": 0,
+                                   "pulses_checked": tb.mon.checked_pulses,
                                    "detected": link.stats.detections,
                                    "plain_driver_wrong": len(plain_bad)})
 
@@ -144,6 +145,7 @@ async def segment_word_faults_framed(dut: Any) -> None:
             cases += 1
     tb.assert_no_violations()
     record_figures("link_segments", {"scenarios": cases, "faults": cases, "violations": 0,
+                                     "pulses_checked": tb.mon.checked_pulses,
                                      "detected": detected, "stale_records_run": 0})
 
 
@@ -194,6 +196,6 @@ async def dead_link_watchdog(dut: Any) -> None:
         await link.write_verified("WDT_PERIOD", cycles=0)
     tb.assert_no_violations()
     record_figures("link_dead", {"scenarios": len(reactions), "faults": len(reactions),
-                                 "violations": 0,
+                                 "violations": 0, "pulses_checked": tb.mon.checked_pulses,
                                  "reaction_minus_period_cycles": [min(reactions),
                                                                   max(reactions)]})

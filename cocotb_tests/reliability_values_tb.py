@@ -72,6 +72,7 @@ async def underrun_controlled_stop(dut: Any) -> None:
             f"pos {pos}), a controlled stop from {v[a]} at {decel} takes {want}")
     tb.assert_no_violations()
     record_figures("underrun", {"scenarios": 1, "faults": 1, "violations": 0,
+                                "pulses_checked": tb.mon.checked_pulses,
                                 "decel_estimate_spt2": est, "decel_limit_spt2": decel,
                                 "stop_steps": extra})
 
@@ -137,6 +138,7 @@ async def overflow_refused_queue_intact(dut: Any) -> None:
                 f"{len(stale)} steps of stale records ran after the flush")
     tb.assert_no_violations()
     record_figures("overflow", {"scenarios": 2, "faults": 2, "violations": 0,
+                                "pulses_checked": tb.mon.checked_pulses,
                                 "records_refused": refused})
 
 
