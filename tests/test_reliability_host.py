@@ -177,6 +177,32 @@ def test_limits_beyond_the_hardware_refused_at_configuration() -> None:
     assert vmax0 not in writes
 
 
+@pytest.mark.xfail(strict=True, reason="KNOWN GAP: neither sw.driver.configure_axis nor "
+                   "sw.playback checks the velocity limit against the step rate the pulse "
+                   "timing allows (clk / (step_len + step_space)); the core then only flags "
+                   "timing_wait while the axis lags its plan")
+def test_velocity_beyond_the_pulse_timing_rate_refused() -> None:
+    """50 kHz clock, 10 + 10 cycle pulses: at most 2,500 steps/s. A job allowing 90 deg/s at
+    100 steps/deg (9,000 steps/s) must be refused before motion."""
+    cfgs = axis_configs(_job(), {"step_len": 10, "step_space": 10, "dir_setup": 2,
+                                 "dir_hold": 2})
+
+    class Bus:
+        async def read(self, addr: int) -> int:
+            return 0
+
+        async def write(self, addr: int, value: int) -> None:
+            return None
+
+        async def sleep(self, s: float) -> None:
+            return None
+
+    drv = MotionDriver(Bus())
+    drv.info = CoreInfo(4, 50_000, 4, 256, (0, 1))
+    with pytest.raises((DriverError, PlaybackError), match="step"):
+        asyncio.run(drv.configure_axis(0, cfgs[0]))
+
+
 def test_infeasible_paper_plan_is_reported_infeasible() -> None:
     """The paper's literal segment times are not C2 continuous: the checker must call them
     infeasible, which ``prepare`` turns into a refusal before motion."""
