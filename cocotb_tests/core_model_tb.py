@@ -296,6 +296,28 @@ async def host_session(tb: TB) -> dict:
         await drv.bus.read(0xFFC)
     except BusError:
         pass
+    # A zero step timing (bad_value while it lasts), an alarm on axis 1 with a longer
+    # debounce, and a watchdog that expires during a jog (the host falls silent).
+    await drv.faults()  # the refused jog's bad_value
+    await drv.write("AXIS1_STEP_LEN", cycles=0)
+    await drv.bus.sleep(0.0001)
+    await drv.faults()
+    await drv.write("AXIS1_STEP_LEN", cycles=TIMING["step_len"])
+    await drv.clear_faults()
+    await drv.configure_inputs(40)
+    await tb.set_pin("alarm", 0b1101)
+    await drv.bus.sleep(0.0002)
+    await tb.set_pin("alarm", 0b1111)
+    await drv.fault_cause()
+    await drv.clear_faults()
+    await drv.set_watchdog(0.0005)
+    await drv.kick()
+    await drv.jog(0, 0.2 * tick_hz, 0.02 * tick_hz**2)
+    await drv.bus.sleep(0.002)
+    await snapshot(drv)  # expired
+    await drv.kick()
+    await drv.clear_faults()
+    await drv.set_watchdog(0)
     await drv.bus.sleep(0.0002)
     await snapshot(drv)  # the final state
     return rep
@@ -341,9 +363,12 @@ async def bus_timing(dut: Any) -> None:
     await tb.bus.sleep(10 * PERIOD_NS * 1e-9)
     calls.append(tb.pins.cycle_now())
     await tb.bus.read(0x30)
+    await tb.bus.sleep(PERIOD_NS // 4 * 1e-9)  # mid-cycle: the next edge
+    calls.append(tb.pins.cycle_now())
+    await tb.bus.read(0x30)
     tb.stamp()
     strobes = [t.cycle for t in tb.session.txs]
-    want = [c + 1 for c in calls[:-1]] + [calls[-1]]
+    want = [c + 1 for c in calls[:-2]] + [calls[-2], calls[-1] + 1]
     assert strobes == want, f"strobe cycles {strobes}, ModelBus assumes {want} (calls {calls})"
 
 
@@ -373,15 +398,23 @@ async def rtl_equals_model(dut: Any) -> None:
         if dirs != m_dirs:
             mism.append(f"axis {a} dir changes: RTL {dirs[:3]}... ({len(dirs)}), model "
                         f"{m_dirs[:3]}... ({len(m_dirs)})")
+    fault_reg = REGMAP.by_name("FAULT")
+    seen = 0
+    for t in tb.session.txs:
+        if t.op == "read" and t.addr == fault_reg.offset:
+            seen |= t.value
     figures = {"clk_hz": CLK_HZ, "tick_log2": TICK_LOG2, "fifo_depth": FIFO_DEPTH,
                "segments": N_SEG, "jumps": JUMPS, "cycles": end,
                "transactions": len(tb.session.txs), "pin_events": len(tb.session.pins),
                "edges_compared": n_edges, "read_mismatches": len(bad),
-               "edge_mismatches": len(mism), "stream_faults": rep["faults"],
+               "edge_mismatches": len(mism), "stream_faults": len(rep["faults"]),
+               "faults_seen": sorted(k for k, v in fault_reg.unpack(seen).items() if v),
                "steps_per_axis": [len(t.rises) for t in tb.pins.traces]}
     dut._log.info("FIGURES %s", json.dumps(figures))
     if FIGURES:
         Path(FIGURES).write_text(json.dumps(figures, indent=1))
     assert min(figures["steps_per_axis"]) > 100, f"too little motion to compare: {figures}"
+    want_seen = {"estop", "limit", "alarm", "watchdog", "bad_value", "timing_wait"}
+    assert want_seen <= set(figures["faults_seen"]), f"session missed faults: {figures}"
     assert not bad, f"{len(bad)} reads differ, first: {bad[:5]}"
     assert not mism, f"edge mismatches: {mism}"
