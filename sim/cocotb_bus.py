@@ -6,6 +6,7 @@ that drives the golden model (:mod:`sim.model`) or, on hardware, a memory-mapped
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 from cocotb.triggers import Timer
@@ -30,6 +31,9 @@ class CocotbAxiLiteBus:
 
     def __init__(self, dut: Any, clock: Any, reset: Any, prefix: str = "s_axil") -> None:
         self.master = AxiLiteMaster(AxiLiteBus.from_prefix(dut, prefix), clock, reset)
+        # cocotbext-axi logs every transaction at INFO: thousands of lines per second of motion.
+        for channel in (self.master.write_if, self.master.read_if):
+            channel.log.setLevel(logging.WARNING)
         self.reads = 0
         self.writes = 0
 

@@ -33,6 +33,11 @@ class FabricConfig:
     def period_ns(self) -> int:
         return round(1e9 / self.clk_hz)
 
+    @property
+    def max_step_rate_hz(self) -> float:
+        """The fastest pulse train this step timing allows [steps/s]."""
+        return self.clk_hz / (self.step_len + self.step_space)
+
     def core_params(self) -> dict[str, int]:
         return {"clk_hz": self.clk_hz, "tick_log2": self.tick_log2, "fifo_depth": self.fifo_depth}
 
@@ -48,7 +53,8 @@ HARDWARE = FabricConfig(50_000_000, 10, 256, step_len=10, step_space=10, dir_set
                         dir_hold=20)
 """50 MHz, 48.8 kHz tick, 2.5 MHz maximum step rate (10 + 10 cycles)."""
 
-COSIM = FabricConfig(100_000, 5, 16, step_len=1, step_space=1, dir_setup=1, dir_hold=1)
-"""The demo's co-simulation clock: 100 kHz, 3.125 kHz tick, a 16-record FIFO (so the host must
-refill it many times during the paper's trajectory). The fastest step rate the seed job needs is
-well under 50 k steps/s, the most this timing allows at 100 kHz."""
+COSIM = FabricConfig(50_000, 5, 16, step_len=1, step_space=1, dir_setup=1, dir_hold=1)
+"""The demo's co-simulation clock: 50 kHz, 1.5625 kHz tick, a 16-record FIFO (so the host must
+refill it during the paper's trajectory). The fastest step rate the seed job's plan needs (about
+9 k steps/s) is well under the 25 k steps/s this timing allows at 50 kHz. At this clock
+Icarus runs the paper's job, teaching included (about 2.1 M cycles), in 1.5 to 2 minutes."""

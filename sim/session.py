@@ -86,8 +86,11 @@ async def run_session(
     report = None
     try:
         if teach:
+            # Jog at the axis limit, or at what the step timing can emit if that is lower.
+            cap = 0.8 * fabric.max_step_rate_hz
             profile = JogProfile(
-                fast_steps_s=tuple(a.max_velocity * abs(a.steps_per_unit) for a in job.axes),
+                fast_steps_s=tuple(min(a.max_velocity * abs(a.steps_per_unit), cap)
+                                   for a in job.axes),
                 accel_steps_s2=tuple(a.max_acceleration * abs(a.steps_per_unit)
                                      for a in job.axes),
                 poll_s=poll_s / 5,
