@@ -418,11 +418,50 @@ def test_watchdog_expires_on_silence_only() -> None:
     assert out["kicked"] == set(), out["kicked"]
     assert out["silent"] == {"watchdog"} and out["state"] == 0, out
     assert out["cleared"] == set(), out["cleared"]
-    # The kill comes exactly P + 1 cycles after the last kick's strobe.
-    kick = out["kick_cycle"] - 2  # the call returned 2 cycles after its strobe cycle began
+    # The kick pulse is in the cycle after the write's strobe (the call returned 2 cycles
+    # after its strobe); expired, and the kill, from P + 1 cycles after the pulse.
+    kick = out["kick_cycle"] - 2 + 1
     expiry = kick + round(period_s * CLK_HZ) + 1
     last = max(bus.core.step_edges(3))
     assert last <= expiry, f"step at {last} after the watchdog expiry {expiry}"
+
+
+def test_fault_latency_in_cycles() -> None:
+    """Cycle-exact chains through the register level, from the blocks' documented timing:
+    watchdog expired P + 1 cycles after the kick pulse (the FAULT bit one cycle later), E-stop
+    conditioned 2 + debounce cycles after the pin, no step rising after the kill cycle."""
+    R = {r.name: r.offset for r in REGMAP}
+    period = 100
+    core = CoreModel(CLK_HZ, TICK_LOG2, AXES, 16)
+    core.write(10, R["WDT_PERIOD"], period)
+    core.write(20, R["WDT_KICK"], 1)  # kick pulse in cycle 21
+    expired = 21 + period + 1
+    assert core.read(expired, R["FAULT"]) == (0, True)
+    assert core.read(expired + 1, R["FAULT"]) == (1 << 3, True)
+    assert core.read(expired + 2, R["FAULT_CAUSE"]) == (4, True)  # watchdog = bit 3, + 1
+    core.write(expired + 3, R["WDT_PERIOD"], 0)
+    core.write(expired + 4, R["FAULT"], 0x1FF)
+    assert core.read(expired + 6, R["FAULT"]) == (0, True)
+    # E-stop: debounce 4, pin low in cycle p: conditioned (kill) from p + 2 + 4.
+    core.write(300, R["DEBOUNCE"], 4)
+    core.write(301, R["AXIS0_VMAX"], 1 << 30)
+    core.write(302, R["AXIS0_JOG_VEL"], 1 << 24)  # 4 steps/tick: a step every 16 cycles
+    core.write(303, R["AXIS0_JOG_ACCEL"], 1 << 28)
+    core.write(304, R["AXIS0_AXIS_CTRL"], 1)
+    core.write(305, R["ENABLE"], 0xF)
+    core.run_until(5000)
+    rises = core.step_edges(0)
+    assert len(rises) > 50, len(rises)
+    p = 5000  # the pin falls in cycle p, while the axis steps every 16 cycles
+    core.set_pin(p, "estop_n", 0)
+    kill = p + 2 + 4
+    assert core.read(kill - 1, R["STATUS"])[0] >> 5 & 1 == 0
+    assert core.read(kill, R["STATUS"])[0] >> 5 & 1 == 1  # estop_in
+    core.run_until(kill + 2000)
+    assert any(kill - 40 < r <= kill for r in core.step_edges(0)), "not stepping at the kill"
+    late = [r for r in core.step_edges(0) if r > kill]
+    assert late == [], f"rises after the kill cycle {kill}: {late[:3]}"
+    assert core.enable_changes[-2:] == [(306, 0xF), (kill, 0)], core.enable_changes
 
 
 def test_incremental_watchdog_matches_predict_watchdog() -> None:

@@ -31,14 +31,13 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass
 
-from sw.bus import BusError
 from sw.formats import ACC_FRAC, min_tick_log2
 from sw.regmap import REGMAP, Access, RegisterMap, build_regmap
 
 from .datapath import DatapathModel, State
 from .inputs import Changes, InputsModel, value_at
 from .interlocks import InterlocksModel
-from .regbank import SLVERR, RegBankModel
+from .regbank import RegBankModel
 
 __all__ = ["DP_FLAGS", "PINS", "SPARE_NAMES", "CoreModel"]
 
@@ -612,10 +611,6 @@ class CoreModel:
     def state(self) -> int:
         """Datapath state (:class:`sim.model.datapath.State`) at the horizon."""
         return self.dp.state
-
-    def bus_error(self, op: str, addr: int) -> BusError:
-        """The exception a failed transaction raises on the RTL bus."""
-        return BusError(op, addr, SLVERR)
 
 
 def _record(changes: Changes, c: int, v: int) -> None:
