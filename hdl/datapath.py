@@ -16,14 +16,18 @@ Cycle rules (the golden model ``sim.model.datapath`` implements exactly these)
   ends the program normally (velocity 0, → Idle); else the FIFO ran dry while moving:
   ``underrun`` rises and a controlled stop starts from the current velocity (→ Stop).
 - vmax (``bad_value``): checked at every Run/Armed tick on the increment about to take effect
-  (``|vel + d2|`` when advancing, ``|d1|`` when loading); on any axis beyond its ``vmax`` the
+  (``|vel + d2|`` when advancing, ``|d1|`` when loading), compared in the cycle before the tick
+  (registered, so a ``vmax`` written in the tick cycle itself counts from the next tick on);
+  on any axis beyond its ``vmax`` the
   new increment is not applied and a controlled stop starts from the current, legal velocity.
   A jog target beyond ``vmax`` is refused at ``jog_start`` (the axis keeps its old target).
   A step timing value of 0 also raises ``bad_value`` (it acts as 1).
-- Ramp sequence: one ramp unit is time-shared. A tick in Jog or Stop steps axis 0 in the tick
-  cycle and axis ``i`` in cycle ``tick + i`` (its velocity changes at the end of that cycle);
-  the mode (jog or stop) is latched at the tick; the decision to go Idle is taken in the
-  cycle of the last axis. A record left running into Stop does not advance any more.
+- Ramp sequence: one pipelined ramp unit is time-shared. A tick in Jog or Stop feeds axis 0's
+  operands (velocity, target, limits, S-curve state) in the tick cycle and axis ``i``'s in
+  cycle ``tick + i``; axis ``i``'s new velocity is written at the end of cycle
+  ``tick + i + RAMP_LATENCY`` (6). The mode (jog or stop) travels with each axis; the
+  decision to go Idle is taken in the cycle the last axis lands. A record left running into
+  Stop does not advance any more.
 - Jog: each axis ramps toward its target (jog accel, jerk); when every axis ends its step at
   velocity 0 with all targets 0 (and no ``jog_start`` in that cycle) → Idle. ``jog_stop[i]``
   sets the target to 0.
@@ -57,7 +61,7 @@ from sw.formats import (
 )
 
 from .interpolator import AxisInterpolator
-from .ramp import RAMP_W, AxisRamp
+from .ramp import RAMP_LATENCY, RAMP_W, RampPipeline
 from .segment_fifo import SegmentFifo
 from .stepgen import StepGen
 
@@ -142,6 +146,7 @@ class MotionDatapath(wiring.Component):
                 f"not {tick_log2!r}"
             )
         self.axes, self.tick_log2, self.fifo_depth = axes, tick_log2, fifo_depth
+        assert (1 << tick_log2) > axes + RAMP_LATENCY  # a ramp sequence ends within its tick
         tw = STEP_TIMING.width
         super().__init__({
             "word_data": In(32), "word_stb": In(1),
@@ -173,8 +178,8 @@ class MotionDatapath(wiring.Component):
         n = self.axes
         m.submodules.fifo = fifo = SegmentFifo(n, self.fifo_depth)
         ip = [AxisInterpolator(self.tick_log2) for _ in range(n)]
-        # one ramp, time-shared: axis i steps in cycle tick + i (tick_log2 >= 5 > axes - 1)
-        m.submodules.ramp = rp = AxisRamp()
+        # one pipelined ramp, time-shared by the axes (2**tick_log2 > axes + RAMP_LATENCY)
+        m.submodules.ramp = rp = RampPipeline()
         sg = [StepGen() for _ in range(n)]
         for i in range(n):
             m.submodules[f"interp{i}"] = ip[i]
@@ -208,8 +213,13 @@ class MotionDatapath(wiring.Component):
 
         # per-axis wiring and vmax checks
         sh_v = ACC_FRAC - VELOCITY.frac
+        bad_adv_now = Signal(n)
+        bad_load_now = Signal(n)
+        # registered: vel, d2 and the shadow's d1 words are stable for cycles before a tick, so
+        # the check made in the cycle before it is the same and the long compare leaves the FSM
         bad_adv = Signal(n)
         bad_load = Signal(n)
+        m.d.sync += [bad_adv.eq(bad_adv_now), bad_load.eq(bad_load_now)]
         bad_jog = Signal(n)
         zero_timing = Signal(n)
         targets_zero = Signal()
@@ -220,9 +230,9 @@ class MotionDatapath(wiring.Component):
             d1, jv, vm = fifo.rec_d1[i], self.jog_vel[i], self.vmax[i]
             assert D1.frac == VELOCITY.frac == VMAX.frac
             m.d.comb += [
-                bad_adv[i].eq((vn > vmax_int) | (vn < -vmax_int)),
+                bad_adv_now[i].eq((vn > vmax_int) | (vn < -vmax_int)),
                 # same scale: compare the raw 32-bit fields
-                bad_load[i].eq((d1 > vm) | (d1 < -vm)),
+                bad_load_now[i].eq((d1 > vm) | (d1 < -vm)),
                 bad_jog[i].eq((jv > vm) | (jv < -vm)),
                 zero_timing[i].eq((self.step_len[i] == 0) | (self.step_space[i] == 0)
                                   | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
@@ -241,9 +251,10 @@ class MotionDatapath(wiring.Component):
         m.d.comb += targets_zero.eq(0 == sum(target[i] != 0 for i in range(n)))
         assert ACCEL.frac + 6 == ACC_FRAC and JERK.frac == ACC_FRAC
 
-        # ramp sequencer: a Jog/Stop tick steps axis 0 in the tick cycle, axis i i cycles later;
-        # the mode (jog or stop) is latched at the tick, Idle is decided at the last axis
-        seq = Signal(range(max(n, 2)))  # next axis to step, 0 = none pending
+        # ramp sequencer: a Jog/Stop tick feeds axis 0 into the ramp pipeline in the tick cycle,
+        # axis i i cycles later; its result lands RAMP_LATENCY cycles after it entered. The mode
+        # (jog or stop) travels with each axis; Idle is decided when the last axis lands.
+        seq = Signal(range(max(n, 2)))  # next axis to enter, 0 = none pending
         seq_stop = Signal()
         seq_zero = Signal()
         ra = [Signal(signed(RAMP_W), name=f"ramp_a{i}") for i in range(n)]
@@ -256,6 +267,8 @@ class MotionDatapath(wiring.Component):
             m.d.comb += [ramp_on.eq(1), ramp_stop.eq(state == State.STOP), cur.eq(0)]
         with m.Elif(seq != 0):
             m.d.comb += [ramp_on.eq(1), ramp_stop.eq(seq_stop), cur.eq(seq)]
+        m.d.comb += [rp.in_valid.eq(ramp_on), rp.in_stop.eq(ramp_stop), rp.in_axis.eq(cur),
+                     rp.flush.eq(blk)]
         with m.Switch(cur):
             for i in range(n):
                 with m.Case(i):
@@ -266,18 +279,21 @@ class MotionDatapath(wiring.Component):
                         m.d.comb += [rp.target.eq(target[i]),
                                      rp.accel.eq(self.jog_accel[i] << 6),
                                      rp.jerk.eq(self.jog_jerk[i])]
-                    with m.If(ramp_on):
-                        m.d.comb += ip[i].set_vel.eq(1)
-                        m.d.sync += [ra[i].eq(rp.a_next), rb[i].eq(rp.brake_next)]
+        with m.If(ramp_on):
+            m.d.sync += [seq.eq(Mux(cur == n - 1, 0, cur + 1)), seq_stop.eq(ramp_stop)]
+        # results landing
+        for i in range(n):
+            with m.If(rp.out_valid & (rp.out_axis == i)):
+                m.d.comb += ip[i].set_vel.eq(1)
+                m.d.sync += [ra[i].eq(rp.a_next), rb[i].eq(rp.brake_next)]
         zero_so_far = Signal()
         last_axis = Signal()
         m.d.comb += [
-            zero_so_far.eq(Mux(cur == 0, 1, seq_zero) & (rp.vel_next == 0)),
-            last_axis.eq(ramp_on & (cur == n - 1)),
+            zero_so_far.eq(Mux(rp.out_axis == 0, 1, seq_zero) & (rp.vel_next == 0)),
+            last_axis.eq(rp.out_valid & (rp.out_axis == n - 1)),
         ]
-        with m.If(ramp_on):
-            m.d.sync += [seq.eq(Mux(cur == n - 1, 0, cur + 1)), seq_stop.eq(ramp_stop),
-                         seq_zero.eq(zero_so_far)]
+        with m.If(rp.out_valid):
+            m.d.sync += seq_zero.eq(zero_so_far)
 
         def load_all():
             m.d.comb += [fifo.take.eq(1)] + [ip[i].load.eq(1) for i in range(n)]
@@ -344,13 +360,13 @@ class MotionDatapath(wiring.Component):
                     with m.If(stop_any):
                         enter_stop()
                 with m.Case(State.JOG):
-                    with m.If(last_axis & ~ramp_stop & zero_so_far & targets_zero
+                    with m.If(last_axis & ~rp.out_stop & zero_so_far & targets_zero
                               & ~self.jog_start.any()):
                         m.d.sync += state.eq(State.IDLE)
                     with m.If(stop_any):
                         enter_stop()
                 with m.Case(State.STOP):
-                    with m.If(last_axis & ramp_stop & zero_so_far):
+                    with m.If(last_axis & rp.out_stop & zero_so_far):
                         m.d.sync += state.eq(State.IDLE)
                         m.d.comb += fifo.flush.eq(1)
 

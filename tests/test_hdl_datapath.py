@@ -353,3 +353,10 @@ def test_random_control_events_4_axes(seed):
     rtl, model = run_both(random_scenario(1000 + seed, n, axes=4), n, axes=4, tick_log2=5,
                           depth=4, name=f"random4_{seed}")
     compare(rtl, model, axes=4)
+
+
+def test_model_constants_match_gateware():
+    from hdl.ramp import RAMP_LATENCY as HDL_LATENCY
+    from sim.model.ramp import RAMP_LATENCY as MODEL_LATENCY
+
+    assert HDL_LATENCY == MODEL_LATENCY, (HDL_LATENCY, MODEL_LATENCY)

@@ -85,6 +85,8 @@ class DatapathModel(ControlMixin):
         self.state = State.IDLE
         self._bad_j: int | None = None
         self._seq, self._seq_stop, self._seq_zero = 0, False, False
+        # ramp results in flight: (landing cycle, axis, stop mode, vel, a, brake)
+        self._ramp_pending: list[tuple[int, int, bool, int, int, int]] = []
         self._cursor = 0
         self.target = [0] * axes
         self.ra = [0] * axes

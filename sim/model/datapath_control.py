@@ -10,7 +10,7 @@ import numpy as np
 
 from sw.formats import ACC_FRAC, D1, D2, VELOCITY
 
-from .ramp import ramp_tick
+from .ramp import RAMP_LATENCY, ramp_tick
 from .stepgen import LinPiece, RecPiece
 
 __all__ = ["ControlMixin", "State"]
@@ -74,6 +74,8 @@ class ControlMixin:
             cands.append(self._next_tick(self.now))
         if self._seq:
             cands.append(self.now)
+        if self._ramp_pending:
+            cands.append(self._ramp_pending[0][0])
         return min(cands)
 
     # ---- one visited cycle --------------------------------------------------------------
@@ -99,12 +101,14 @@ class ControlMixin:
         new_state = st
         shadow_valid = self.fifo.shadow_valid(x)
 
-        def vmax_int(a: int) -> int:
-            return self._p("vmax", a, x) << (ACC_FRAC - VELOCITY.frac)
+        def vmax_int(a: int, c: int = x) -> int:
+            return self._p("vmax", a, c) << (ACC_FRAC - VELOCITY.frac)
 
         def bad_load() -> bool:
+            # registered in the gateware: the compare uses vmax of the cycle before
             rec = self.fifo.shadow
-            return any(abs(rec.d1[a] << (ACC_FRAC - D1.frac)) > vmax_int(a) for a in range(n))
+            return any(abs(rec.d1[a] << (ACC_FRAC - D1.frac)) > vmax_int(a, max(x - 1, 0))
+                       for a in range(n))
 
         def bad_jog(a: int) -> bool:
             return abs(self._p("jog_vel", a, x) << (ACC_FRAC - VELOCITY.frac)) > vmax_int(a)
@@ -126,6 +130,7 @@ class ControlMixin:
             new_state = State.IDLE
             self.target = [0] * n
             self._seq = 0
+            self._ramp_pending = []
         else:
             ramp = self._ramp_step(x, tick, st)
             if st == State.IDLE:
@@ -148,8 +153,6 @@ class ControlMixin:
                         take = True
                         new_state = State.RUN
             elif st == State.RUN:
-                if "params" in inp:
-                    self._bad_j = self._first_bad_tick(after=x)
                 if tick:
                     rec = self.rec
                     j = (x - self.rec_T) >> self.k
@@ -179,6 +182,9 @@ class ControlMixin:
                 if stop_any:
                     # the record piece keeps driving the DDS until the first Stop tick
                     new_state, clear_ramp = State.STOP, True
+                if "params" in inp and self.rec is not None:
+                    # the registered vmax compare sees this cycle's vmax from the next tick on
+                    self._bad_j = self._first_bad_tick(after=x + 1)
             elif st == State.JOG:
                 if (ramp is not None and ramp[1] and not ramp[0] and ramp[2]
                         and all(t == 0 for t in self.target) and not jog_start):
@@ -240,35 +246,40 @@ class ControlMixin:
         self.rec = None
 
     def _ramp_step(self, x: int, tick: bool, st: int) -> tuple[bool, bool, bool] | None:
-        """The time-shared ramp in cycle x: a Jog/Stop tick steps axis 0, then axis i in cycle
-        tick + i. Returns (stop mode, last axis, all velocities so far zero) or None."""
+        """The time-shared, pipelined ramp in cycle x. A Jog/Stop tick feeds axis 0, then axis
+        i in cycle tick + i; its result lands RAMP_LATENCY cycles later. Returns the landing
+        axis' (stop mode, last axis, all velocities so far zero), or None."""
         if tick and st in (State.JOG, State.STOP):
             stop, cur = st == State.STOP, 0
             # a record left running into Stop no longer advances at ticks: freeze its current
-            # velocity on the axes whose ramp step comes later in the sequence
-            for a in range(1, self.axes):
+            # velocity until the ramp's result lands
+            for a in range(self.axes):
                 tr = self.tracks[a]
                 if isinstance(tr.pieces[-1], RecPiece):
                     tr.add(LinPiece(x + 1, self._acc_after(a, x), tr.vel_at(x)))
         elif self._seq:
             stop, cur = self._seq_stop, self._seq
         else:
+            cur = None
+        if cur is not None:
+            vel = self.tracks[cur].vel_at(x)
+            if stop:
+                res = ramp_tick(vel, 0, self._p("stop_decel", cur, x) << 6, 0,
+                                self.ra[cur], self.rb[cur])
+            else:
+                res = ramp_tick(vel, self.target[cur], self._p("jog_accel", cur, x) << 6,
+                                self._p("jog_jerk", cur, x), self.ra[cur], self.rb[cur])
+            self._ramp_pending.append((x + RAMP_LATENCY, cur, stop, *res))
+            self._seq = 0 if cur == self.axes - 1 else cur + 1
+            self._seq_stop = stop
+        if not self._ramp_pending or self._ramp_pending[0][0] != x:
             return None
-        acc_next = self._acc_after(cur, x)
-        vel = self.tracks[cur].vel_at(x)
-        if stop:
-            v2, ra, rb = ramp_tick(vel, 0, self._p("stop_decel", cur, x) << 6, 0,
-                                   self.ra[cur], self.rb[cur])
-        else:
-            v2, ra, rb = ramp_tick(vel, self.target[cur], self._p("jog_accel", cur, x) << 6,
-                                   self._p("jog_jerk", cur, x), self.ra[cur], self.rb[cur])
-        self.ra[cur], self.rb[cur] = ra, rb
-        self.tracks[cur].add(LinPiece(x + 1, acc_next, v2))
-        zero = (True if cur == 0 else self._seq_zero) and v2 == 0
-        last = cur == self.axes - 1
-        self._seq = 0 if last else cur + 1
-        self._seq_stop, self._seq_zero = stop, zero
-        return stop, last, zero
+        _, axis, stop, v2, ra, rb = self._ramp_pending.pop(0)
+        self.tracks[axis].add(LinPiece(x + 1, self._acc_after(axis, x), v2))
+        self.ra[axis], self.rb[axis] = ra, rb
+        zero = (True if axis == 0 else self._seq_zero) and v2 == 0
+        self._seq_zero = zero
+        return stop, axis == self.axes - 1, zero
 
     def _acc_after(self, a: int, x: int) -> int:
         """acc in cycle x+1 when cycle x adds the current velocity."""

@@ -5,7 +5,10 @@ All values in the interpolator's internal scale (ACC_FRAC fraction bits per tick
 
 from __future__ import annotations
 
-__all__ = ["ramp_tick"]
+__all__ = ["RAMP_LATENCY", "ramp_tick"]
+
+#: Cycles from a ramp's operands to its result in the gateware (``hdl.ramp.RAMP_LATENCY``).
+RAMP_LATENCY = 6
 
 
 def ramp_tick(
