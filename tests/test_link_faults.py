@@ -4,7 +4,8 @@ Host-only tests use a small fake fabric (a register file with a word-counting FI
 adapter's behaviour and the link's detection logic; ``test_link_faults_on_rtl`` runs
 ``cocotb_tests/reliability_link_tb.py`` on the real MotionCore RTL (lossy configuration,
 dropped / duplicated segment words with abort and exact restart, dead link stopped by the
-fabric's watchdog).
+fabric's watchdog); ``test_link_faults_on_the_golden_model`` runs the same host code on the
+full-core golden model (``sim.model.core`` through ``ModelBus``).
 """
 
 from __future__ import annotations
@@ -16,12 +17,15 @@ import pytest
 
 from hdl.top import MotionCore
 from sim.faulty_bus import FaultyBus, LinkTimeout
+from sim.model.bus import ModelBus
+from sim.model.core import CoreModel
 from sim.runner import run_cocotb
 from sw.bus import BusError
-from sw.driver import CoreInfo, MotionDriver
-from sw.formats import record_words
+from sw.driver import AxisConfig, CoreInfo, MotionDriver
+from sw.formats import ACC_FRAC, D1, P0, record_words
 from sw.link import CheckedLink, LinkError
 from sw.regmap import REGMAP
+from sw.segments import SegmentRecord, pack
 
 W = record_words(REGMAP.axes)
 OFF = {name: REGMAP.by_name(name).offset for name in
@@ -177,3 +181,83 @@ def test_link_faults_on_rtl() -> None:
     fig = json.loads((build / "figures.json").read_text())
     assert fig["link_segments"]["detected"] == fig["link_segments"]["scenarios"] == 4, fig
     assert fig["link_config"]["plain_driver_wrong"] > 0, fig
+
+
+def _constant_records(start: list[int], v_spt: float, n_records: int,
+                      n_ticks: int) -> tuple[list[SegmentRecord], list[int]]:
+    """Records at ``v_spt`` steps/tick on every axis from ``start``; exact end [steps]."""
+    acc = [(s << ACC_FRAC) + (1 << (ACC_FRAC - 1)) for s in start]
+    d1 = D1.to_int(v_spt)
+    recs = []
+    for i in range(n_records):
+        p0 = tuple(x >> (ACC_FRAC - P0.frac) for x in acc)
+        recs.append(SegmentRecord(n_ticks, i == n_records - 1, p0, (d1,) * 4, (0,) * 4,
+                                  (0,) * 4))
+        acc = [(p << (ACC_FRAC - P0.frac)) + n_ticks * (d1 << (ACC_FRAC - D1.frac)) for p in p0]
+    return recs, [x >> ACC_FRAC for x in acc]
+
+
+def test_link_faults_on_the_golden_model() -> None:
+    """The same host code on the full-core golden model: a dead link is stopped by the
+    fabric's watchdog within period + 2 cycles of the last kick that arrived and seen by the
+    host when the link returns; a duplicated segment word is caught, aborted, and the restart
+    runs exactly its own records (0 stale)."""
+    core = CoreModel(clk_hz=1_000_000, tick_log2=6, axes=4, fifo_depth=16)
+    bus = ModelBus(core, log=True)
+    period = 500
+    kick_addr = REGMAP.by_name("WDT_KICK").offset
+
+    async def run() -> None:
+        clean = MotionDriver(bus)
+        await clean.connect()
+        for a in range(4):
+            await clean.configure_axis(a, AxisConfig(3, 3, 4, 3, 90_000.0, 6e4))
+        await clean.set_enable(0xF)
+        faulty = FaultyBus(bus, 5, p_drop=1.0, only={kick_addr, OFF["FAULT"]})
+        faulty.enabled = False
+        drv = MotionDriver(faulty)
+        drv.info = clean.info
+        link = CheckedLink(drv)
+        await link.write_verified("WDT_PERIOD", cycles=period)
+        await drv.kick()
+        await clean.jog(0, 30_000.0, 1e7)
+        await drv.kick()
+        kick = max(c for op, c, addr, _, _ in bus.log if op == "write" and addr == kick_addr)
+        faulty.enabled = True  # kicks and FAULT reads are lost from now on
+        lost = 0
+        for _ in range(12):
+            await drv.kick()
+            try:
+                await link.check_faults()
+            except LinkError:
+                lost += 1
+            await bus.sleep(period / 4 * 1e-6)
+        bus.run_to_now()
+        off = [c for c, v in core.enable_changes if c > kick and v == 0]
+        assert off and off[0] - kick <= period + 2, (kick, core.enable_changes[-3:])
+        late = [c for c in core.step_edges(0) if c > kick + period + 2]
+        assert not late and lost == 12, (late[:3], lost)
+        faulty.enabled = False  # the link returns
+        with pytest.raises(LinkError, match="watchdog"):
+            await link.check_faults()
+        await drv.kick()
+        assert not await drv.clear_faults()
+        await link.write_verified("WDT_PERIOD", cycles=0)
+        pos = await clean.positions()
+        done0 = (await clean.read("SEG_DONE"))["records"]
+        recs, end = _constant_records(pos, 1.5, 4, 10)
+        seg = FaultyBus(bus, 1, only={OFF["SEG_DATA"]}, script={W + 5: "duplicate"})
+        drv2 = MotionDriver(seg)
+        drv2.info = clean.info
+        link2 = CheckedLink(drv2)
+        with pytest.raises(LinkError, match="framing"):
+            await link2.push_records(pack(recs), W)
+        assert await clean.fifo_level() == 0
+        await link2.push_records(pack(recs), W)
+        await link2.start()
+        await bus.sleep(50 * 64e-6)
+        done = (await clean.read("SEG_DONE"))["records"] - done0
+        got = await clean.positions()
+        assert done == 4 and got == end, f"restart ran {done} records, ended {got}, plan {end}"
+
+    asyncio.run(run())
