@@ -576,22 +576,25 @@ def test_paper_trajectory_wall_time() -> None:
             await drv.configure_axis(a, AxisConfig(step_len=2, step_space=2, dir_setup=2,
                                                    dir_hold=2, max_rate_steps_s=50_000,
                                                    stop_decel_steps_s2=1e6))
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         out["report"] = await stream(drv, bus, words, poll_s=0.005)
         await drv.wait_idle(timeout_s=30.0, poll_s=0.01)
         out["wall_s"] = time.perf_counter() - t0
+        out["cpu_s"] = time.process_time() - cpu0
         out["pos"] = await drv.positions()
         out["faults"] = await drv.faults() - {"timing_wait"}
 
     bus = session(body, depth=16, tick_log2=k, clk_hz=clk)
     cycles = bus.cycle
     print(f"paper trajectory: {res.total_s:.4f} s of motion, {len(recs)} records, "
-          f"{cycles} cycles in {out['wall_s']:.2f} s wall = {cycles / out['wall_s']:.3g} "
-          f"cycles/s, {bus.reads + bus.writes} transactions, {bus.core.chunks} model chunks")
+          f"{cycles} cycles in {out['wall_s']:.2f} s wall, {out['cpu_s']:.2f} s CPU = "
+          f"{cycles / out['cpu_s']:.3g} cycles/s, {bus.reads + bus.writes} transactions, "
+          f"{bus.core.chunks} model chunks")
     assert res.total_s == pytest.approx(17.6, abs=0.05), res.total_s
     assert out["pos"] == want, f"positions {out['pos']}, planned {want}"
     assert out["faults"] == set(), out["faults"]
-    assert out["wall_s"] < 10.0, f"model took {out['wall_s']:.2f} s (target 5 s)"
+    # CPU time, not wall time: other jobs share the machine (the target is 5 s).
+    assert out["cpu_s"] < 8.0, f"model took {out['cpu_s']:.2f} s CPU (target 5 s)"
 
 
 def test_play_short_move_reaches_every_waypoint_end() -> None:

@@ -248,7 +248,6 @@ class CoreModel:
             # as it reads in cycle c (one cycle after the state change), visible from c + 1.
             _record(self._run_tick, c + 1, c // self.T)
         self._state_at_head = dp.state
-        ilk.run_until(c)
         flags = self._dp_flags(c)
         clr = self._clr.get(c, 0)
         ext = 0
@@ -267,22 +266,29 @@ class CoreModel:
             "enable_request": b.field("ENABLE", "axes"),
         }
         changed = {k: v for k, v in levels.items() if self._ilk_levels.get(k) != v}
-        if changed:
-            ilk.set(c, **changed)
-            self._ilk_levels.update(changed)
-        before = ilk.state
-        ilk.run_until(c + 1)
-        self._ilk_busy = ilk.state != before
-        out = {k: ilk.history[k][-1][1] for k in ("kill", "stop_request", "inhibit_pos",
-                                                  "inhibit_neg", "enable", "irq")}
-        feed = [(("kill", None), out["kill"]), (("stop_request", None), out["stop_request"])]
-        for a in range(self.axes):
-            feed.append((("inhibit_pos", a), out["inhibit_pos"] >> a & 1))
-            feed.append((("inhibit_neg", a), out["inhibit_neg"] >> a & 1))
-        for key, v in feed:
-            if self._dp_levels.get(key, 0) != v:
-                dp.set_level(c, key[0], v, key[1])
-                self._dp_levels[key] = v
+        heap = ilk._event_heap
+        if not changed and not self._ilk_busy and not (heap and heap[0] <= c):
+            # Settled, same inputs, no strobe due: its outputs stand (it catches up later).
+            out = {k: ilk.history[k][-1][1] for k in ("enable", "irq")}
+        else:
+            ilk.run_until(c)
+            if changed:
+                ilk.set(c, **changed)
+                self._ilk_levels.update(changed)
+            before = ilk.state
+            ilk.run_until(c + 1)
+            self._ilk_busy = ilk.state != before
+            out = {k: ilk.history[k][-1][1] for k in ("kill", "stop_request", "inhibit_pos",
+                                                      "inhibit_neg", "enable", "irq")}
+            feed = [(("kill", None), out["kill"]),
+                    (("stop_request", None), out["stop_request"])]
+            for a in range(self.axes):
+                feed.append((("inhibit_pos", a), out["inhibit_pos"] >> a & 1))
+                feed.append((("inhibit_neg", a), out["inhibit_neg"] >> a & 1))
+            for key, v in feed:
+                if self._dp_levels.get(key, 0) != v:
+                    dp.set_level(c, key[0], v, key[1])
+                    self._dp_levels[key] = v
         fifo_low = int(dp.fifo_level() < b.field("FIFO_LOW_WATER", "records"))
         irq = out["irq"] | (fifo_low & b.field("IRQ_ENABLE", "fifo_low"))
         _record(self.enable_changes, c, out["enable"])
