@@ -115,9 +115,19 @@ class PulseMonitor:
         self.violations: list[str] = []
         self.enable_falls: list[tuple[int, int]] = []
         self.checked_pulses = 0
+        self.paused = False  # during a hardware reset: pins jump to 0, nothing to check
         self._step = self._dir = self._en = 0
         for coro in (self._watch_step(), self._watch_dir(), self._watch_enable()):
             cocotb.start_soon(coro)
+
+    def resync(self) -> None:
+        """After a reset: forget the last edges (the reset cut them), take the pins as they
+        are now, and check again."""
+        for p in self.axes:
+            p.last_rise = p.last_fall = p.last_dir = None
+        self._step, self._dir = int(self.dut.step.value), int(self.dut.dir.value)
+        self._en = int(self.dut.enable.value)
+        self.paused = False
 
     def rises_after(self, cycle: int, axis: int | None = None) -> list[tuple[int, int]]:
         """``(axis, cycle)`` of every step rise later than ``cycle``."""
@@ -131,6 +141,8 @@ class PulseMonitor:
         while True:
             await ValueChange(self.dut.step)
             v, c = int(self.dut.step.value), now_cycle()
+            if self.paused:
+                continue
             d = int(self.dut.dir.value)
             for a in range(AXES):
                 was, now = self._step >> a & 1, v >> a & 1
@@ -158,6 +170,8 @@ class PulseMonitor:
         while True:
             await ValueChange(self.dut.dir)
             v, c = int(self.dut.dir.value), now_cycle()
+            if self.paused:
+                continue
             for a in range(AXES):
                 if (v ^ self._dir) >> a & 1:
                     p, t = self.axes[a], self.timing[a]
@@ -174,6 +188,8 @@ class PulseMonitor:
         while True:
             await ValueChange(self.dut.enable)
             v, c = int(self.dut.enable.value), now_cycle()
+            if self.paused:
+                continue
             for a in range(AXES):
                 if self._en >> a & 1 and not v >> a & 1:
                     self.enable_falls.append((c, a))
@@ -207,10 +223,13 @@ class RelTB:
             getattr(d, name).value = value
         for name in ("awvalid", "wvalid", "arvalid", "bready", "rready"):
             getattr(d, f"s_axil_{name}").value = 0
+        # A reset cuts a pulse in flight: the monitor checks pulses, not resets.
+        self.mon.paused = True
         d.rst.value = 1
         await ClockCycles(d.clk, 4)
         d.rst.value = 0
         await ClockCycles(d.clk, 2)
+        self.mon.resync()
 
     async def configure(self, *, vmax_spt: float = 6.0, decel_spt2: float = 0.25,
                         debounce: int = DEBOUNCE, enable: int = (1 << AXES) - 1) -> None:
