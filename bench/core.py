@@ -1,0 +1,77 @@
+"""Motion-core benchmark: co-simulation throughput with the host in the loop, the paper's
+trajectory check, and the core's figures of merit at the hardware clock.
+
+- The paper's job (points stored directly, no teaching) played back through the host driver on
+  the golden model, on Icarus and on Verilator, at the co-simulation clock: simulated cycles,
+  wall time, cycles per second, and the check's result (waypoints exact, |executed − float|).
+- Velocity resolution and the fastest legal step rate at the hardware build's 50 MHz /
+  ``tick_log2 = 10``, from the formats and the step timing (the step rate is measured on the
+  RTL by ``tests/test_hdl_datapath.py::test_max_step_rate_all_axes``).
+- Synthesis figures, if ``make synth`` has written ``build/synth/*.json``.
+Writes ``build/bench/core.json``. Run alone with ``python -m bench core``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+from bench import OUT_DIR, write_json
+from sim.commands import DEFAULT_JOB
+from sim.commands.run import execute_job
+from sim.fabric import COSIM, HARDWARE
+from sw.formats import velocity_resolution_hz
+from sw.job import load_job
+
+__all__ = ["run"]
+
+
+def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
+    job = load_job(DEFAULT_JOB)
+    rows = []
+    for fabric in ("model", "icarus", "verilator"):
+        work = out_dir / f"core_{fabric}"
+        if work.exists():
+            shutil.rmtree(work)
+        summary, _, _ = execute_job(job, fabric, COSIM, work, teach=False, method="optimal",
+                                    seed=1, poll_s=0.05)
+        rows.append({
+            "fabric": fabric, "clk_hz": COSIM.clk_hz, "tick_log2": COSIM.tick_log2,
+            "simulated_cycles": summary["simulated_cycles"], "wall_s": summary["wall_s"],
+            "cycles_per_s": round(summary["simulated_cycles"] / summary["wall_s"]),
+            "simulated_s": round(summary["simulated_cycles"] / COSIM.clk_hz, 3),
+            "records": summary["records"],
+            "bus_transactions": summary["bus_transactions"],
+            "max_waypoint_error_steps": summary["max_waypoint_error_steps"],
+            "max_abs_error_steps": summary["max_abs_error_steps"],
+            "faults": summary["faults"],
+        })
+    figures = {
+        "hardware_clk_hz": HARDWARE.clk_hz, "hardware_tick_log2": HARDWARE.tick_log2,
+        "velocity_resolution_hz": velocity_resolution_hz(HARDWARE.clk_hz, HARDWARE.tick_log2),
+        "max_step_rate_hz_min_timing": HARDWARE.clk_hz / 2,
+        "max_step_rate_hz_default_timing": HARDWARE.max_step_rate_hz,
+    }
+    synth = {}
+    for p in sorted((out_dir.parent / "synth").glob("*-*.json")):
+        if p.name.endswith((".netlist.json", ".stat.json", ".nextpnr.json")):
+            continue
+        d = json.loads(p.read_text())
+        synth[d["target"]] = {k: d[k] for k in ("luts", "ffs", "brams", "dsps", "logic_cells",
+                                                 "fits", "fmax_mhz", "fmax_target_mhz")}
+    print(f"{'fabric':<10} {'cycles':>10} {'wall s':>8} {'cycles/s':>10} {'waypoint err':>13} "
+          f"{'max|err| steps':>15}")
+    for r in rows:
+        print(f"{r['fabric']:<10} {r['simulated_cycles']:>10} {r['wall_s']:>8.1f} "
+              f"{r['cycles_per_s']:>10} {r['max_waypoint_error_steps']:>13} "
+              f"{r['max_abs_error_steps']:>15.3f}")
+    print(f"velocity resolution at 50 MHz / tick 2^10: {figures['velocity_resolution_hz']:.4f} Hz;"
+          f" step rate limit {figures['max_step_rate_hz_min_timing'] / 1e6:.1f} MHz (1+1 cycles), "
+          f"{figures['max_step_rate_hz_default_timing'] / 1e6:.2f} MHz (10+10)")
+    for t, d in synth.items():
+        print(f"synth {t}: {d}")
+    data = {"cosim": rows, "figures": figures, "synth": synth}
+    write_json("core", data, out_dir)
+    return data
