@@ -93,6 +93,7 @@ def synthesise(verilog: Path, top: str, target: Target, out: Path, seed: int = 1
     cmd = [
         target.nextpnr, *target.nextpnr_args, "--json", net, "--report", report.name,
         "--freq", str(target.fmax_target_mhz), "--seed", str(seed), "-q",
+        "--timing-allow-fail",  # report the Fmax reached even when it misses the target
     ]
     cmd += ["--textcfg", f"{target.name}.cfg"] if "ecp5" in target.nextpnr else [
         "--asc", f"{target.name}.asc"]
