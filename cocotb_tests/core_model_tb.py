@@ -318,6 +318,14 @@ async def host_session(tb: TB) -> dict:
     await drv.kick()
     await drv.clear_faults()
     await drv.set_watchdog(0)
+    # timing_wait made a stopping fault: records starting away from the axes' positions make
+    # steps wait for pulse timing, and the first wait kills the motion in that very cycle.
+    await drv.write("FAULT_STOP_ENABLE", **{f.name: 1 for f in REGMAP.by_name("FAULT").fields})
+    await stream(drv, random_records(rng, 8, VMAX_STEPS_TICK, True), poll_s=0.0005)
+    await wait_idle(drv, 0.0005)
+    rep["wait_stop_faults"] = sorted(await drv.faults())
+    rep["wait_stop_cause"] = (await drv.fault_cause())["source"]
+    await drv.clear_faults()
     await drv.bus.sleep(0.0002)
     await snapshot(drv)  # the final state
     return rep
@@ -408,13 +416,21 @@ async def rtl_equals_model(dut: Any) -> None:
                "transactions": len(tb.session.txs), "pin_events": len(tb.session.pins),
                "edges_compared": n_edges, "read_mismatches": len(bad),
                "edge_mismatches": len(mism), "stream_faults": len(rep["faults"]),
+               "wait_stop_faults": rep["wait_stop_faults"],
+               "wait_stop_cause": rep["wait_stop_cause"],
                "faults_seen": sorted(k for k, v in fault_reg.unpack(seen).items() if v),
                "steps_per_axis": [len(t.rises) for t in tb.pins.traces]}
     dut._log.info("FIGURES %s", json.dumps(figures))
     if FIGURES:
         Path(FIGURES).write_text(json.dumps(figures, indent=1))
+        # the whole session, to replay into the model offline (debugging)
+        Path(FIGURES).with_suffix(".session.json").write_text(json.dumps({
+            "txs": [[t.op, t.addr, t.value, t.ok, t.cycle] for t in tb.session.txs],
+            "pins": tb.session.pins, "end": end}))
     assert min(figures["steps_per_axis"]) > 100, f"too little motion to compare: {figures}"
     want_seen = {"estop", "limit", "alarm", "watchdog", "bad_value", "timing_wait"}
     assert want_seen <= set(figures["faults_seen"]), f"session missed faults: {figures}"
+    tw_source = [f.name for f in fault_reg.fields].index("timing_wait") + 1
+    assert figures["wait_stop_cause"] == tw_source, f"timing_wait did not stop: {figures}"
     assert not bad, f"{len(bad)} reads differ, first: {bad[:5]}"
     assert not mism, f"edge mismatches: {mism}"

@@ -125,6 +125,29 @@ class _SgSnap:
 _SG_REGS = ("c", "step", "dir", "pos", "t_high", "t_space", "t_hold", "t_setup")
 
 
+@dataclass
+class _TrackSnap:
+    """What ``CmdTrack.generate`` changes beyond trimming pieces that end before it started."""
+
+    gen: int
+    last_v: int
+    n_ev: int
+    last_ev: tuple[int, int] | None
+
+
+def _snap_track(tr: object) -> _TrackSnap:
+    return _TrackSnap(tr.gen, tr.last_v, len(tr.ev_c),
+                      (tr.ev_c[-1], tr.ev_v[-1]) if tr.ev_c else None)
+
+
+def _restore_track(tr: object, s: _TrackSnap) -> None:
+    tr.gen, tr.last_v = s.gen, s.last_v
+    del tr.ev_c[s.n_ev:]
+    del tr.ev_v[s.n_ev:]
+    if s.last_ev is not None:
+        tr.ev_c[-1], tr.ev_v[-1] = s.last_ev
+
+
 def _snap(sg: object) -> _SgSnap:
     return _SgSnap(tuple(getattr(sg, r) for r in _SG_REGS), len(sg.rises), len(sg.dir_changes),
                    len(sg.waits), sg.waits[-1] if sg.waits else None)
@@ -325,11 +348,12 @@ class CoreModel:
         else undo it and end the chunk the cycle after the first wait.
         """
         dp = self.dp
-        snaps = []
+        snaps, track_snaps = [], []
         first = None
         for a in range(self.axes):
             sg = dp.sgs[a]
             snaps.append(_snap(sg))
+            track_snaps.append(_snap_track(dp.tracks[a]))
             dp.tracks[a].generate(upto)
             sg.advance(upto)
             k = max(snaps[-1].n_waits - 1, 0)
@@ -342,6 +366,8 @@ class CoreModel:
             return n
         for a in range(self.axes):
             _restore(dp.sgs[a], snaps[a])
+            # the datapath may add a piece from first + 1 on (a kill rebases the axes)
+            _restore_track(dp.tracks[a], track_snaps[a])
         return first + 1
 
     # --- datapath flags, conditioned inputs --------------------------------------------------
