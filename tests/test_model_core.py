@@ -553,13 +553,14 @@ def test_transaction_order_is_enforced() -> None:
 
 # --- the paper's trajectory: wall time --------------------------------------------------------
 
-def test_paper_trajectory_wall_time() -> None:
+@pytest.mark.parametrize(("clk", "k"), [(1_000_000, 8), (100_000, 5)])
+def test_paper_trajectory_wall_time(clk: int, k: int) -> None:
     """The paper's synchronised optimum (17.6 s of motion, 4 axes) streamed through the model
-    at a 1 MHz clock: every axis ends on its planned step; wall time measured (target 5 s)."""
+    at a 1 MHz and a 100 kHz clock: every axis ends on its planned step; time measured
+    (target 5 s)."""
     from sw.job import load_job
     from sw.plan.run import plan_job
 
-    clk, k = 1_000_000, 8
     tick_hz = clk / 2**k
     job = load_job("sim/jobs/seed.toml")
     res = plan_job(job, tick_hz=tick_hz, show_progress=False)[0]
@@ -586,7 +587,8 @@ def test_paper_trajectory_wall_time() -> None:
 
     bus = session(body, depth=16, tick_log2=k, clk_hz=clk)
     cycles = bus.cycle
-    print(f"paper trajectory: {res.total_s:.4f} s of motion, {len(recs)} records, "
+    print(f"paper trajectory at {clk} Hz, tick 2**{k}: {res.total_s:.4f} s of motion, "
+          f"{len(recs)} records, "
           f"{cycles} cycles in {out['wall_s']:.2f} s wall, {out['cpu_s']:.2f} s CPU = "
           f"{cycles / out['cpu_s']:.3g} cycles/s, {bus.reads + bus.writes} transactions, "
           f"{bus.core.chunks} model chunks")
