@@ -80,11 +80,12 @@ def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
         ("4 glitches", fig["glitch"], f"{fig['glitch']['inputs']} inputs, lengths "
          f"{fig['glitch']['lengths_cycles']} vs debounce {fig['glitch']['debounce_cycles']}"),
         ("5 servo alarm", fig["alarm"], "immediate: last rise "
-         f"{_rng(fig['alarm']['immediate_last_rise_after_pin_cycles'])}; controlled decel "
-         f"{_rng([round(x, 3) for x in fig['alarm']['controlled_decel_estimate_spt2']])} "
-         f"(limit {fig['alarm']['decel_limit_spt2']}) steps/tick²"),
-        ("6 underrun", fig["underrun"], f"decel {fig['underrun']['decel_estimate_spt2']:.3f} "
-         f"(limit {fig['underrun']['decel_limit_spt2']}); reset reaction stops dead: "
+         f"{_rng(fig['alarm']['immediate_last_rise_after_pin_cycles'])} after pin; controlled: "
+         f"speed drop <= {fig['alarm']['decel_bound_ratio_max']:.2f} x the "
+         f"{fig['alarm']['decel_limit_spt2']} steps/tick² limit per tick"),
+        ("6 underrun", fig["underrun"], f"speed drop <= {fig['underrun']['decel_bound_ratio']:.2f}"
+         f" x the {fig['underrun']['decel_limit_spt2']} limit; stop steps "
+         f"{fig['underrun']['stop_steps']}; reset reaction stops dead: "
          f"{fig['underrun_reset_reaction']['stop_steps_axis0']} steps"),
         ("6 overflow", fig["overflow"], f"{fig['overflow']['records_refused']} records refused"),
         ("7 register fuzz", fig["fuzz"], f"{fig['fuzz']['transactions']} transactions, "

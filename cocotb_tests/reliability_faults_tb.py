@@ -323,7 +323,7 @@ async def servo_alarm_each_axis(dut: Any) -> None:
     tb = RelTB(dut)
     n = env_int("PM_ALARM_N", 4)
     decel, v = 0.25, 3.0  # [steps/tick²], [steps/tick]
-    immediate_r, decel_est = [], []
+    immediate_r, ratios = [], []
     for k in range(n):
         a = k % AXES
         controlled = k % 2 == 1
@@ -350,11 +350,11 @@ async def servo_alarm_each_axis(dut: Any) -> None:
         assert tb.enable_pins() == 0 and await tb.state() == 0, (
             f"case {k}: enables {tb.enable_pins():#x}, state {await tb.state()}")
         if controlled:
-            ratio, est = decel_ratio(samples, decel)
-            assert ratio <= 1.0 and samples[-1][1] == 0, (
-                f"case {k}: decel {est:.3f} steps/tick² (bound ratio {ratio:.2f}) vs limit "
-                f"{decel}; samples {samples}")
-            decel_est.append(est)
+            ratio, whole = decel_ratio(samples, decel)
+            assert ratio <= 1.0 and whole and samples[-1][1] == 0, (
+                f"case {k}: decel bound ratio {ratio:.2f}, whole steps of {decel}: {whole}; "
+                f"samples {samples}")
+            ratios.append(ratio)
             for ax in range(AXES):
                 after = tb.mon.rises_after(t + _bound(DEBOUNCE), ax)
                 want = v * v / (2 * decel)  # steps to stop from v at decel
@@ -372,8 +372,6 @@ async def servo_alarm_each_axis(dut: Any) -> None:
         "scenarios": n, "faults": n, "violations": 0,
         "immediate_last_rise_after_pin_cycles": [min(immediate_r, default=None),
                                                  max(immediate_r, default=None)],
-        "controlled_decel_estimate_spt2": [min(decel_est, default=None),
-                                           max(decel_est, default=None)],
-        "decel_limit_spt2": decel,
+        "decel_limit_spt2": decel, "decel_bound_ratio_max": max(ratios, default=None),
         "bound_cycles": _bound(DEBOUNCE)})
 

@@ -348,18 +348,21 @@ async def sample_velocity(tb: RelTB, axis: int, n_samples: int,
 
 
 def decel_ratio(samples: list[tuple[int, int]], decel_spt2: float,
-                slack_cycles: int = 8) -> tuple[float, float]:
+                slack_cycles: int = 8) -> tuple[float, bool]:
     """How the speed drops between velocity samples compare with ``decel_spt2``.
 
-    Returns ``(bound_ratio, estimate_spt2)``. ``bound_ratio`` is the largest speed drop between
+    Returns ``(bound_ratio, whole_steps)``. ``bound_ratio`` is the largest speed drop between
     two samples divided by ``decel * ticks``, ``ticks`` being the most tick boundaries an
     interval that long (plus ``slack_cycles`` of uncertainty at each end) can hold, whatever
-    the tick phase: > 1 means the limit was certainly exceeded. ``estimate_spt2`` is the
-    largest drop per elapsed tick [steps/tick²]."""
-    ratio = est = 0.0
+    the tick phase: > 1 means the limit was certainly exceeded. ``whole_steps`` says every
+    drop except the last (which ends at 0) is a whole multiple of the programmed decel in the
+    internal scale, i.e. the speed fell by exactly ``decel`` at each tick it fell."""
+    step = ACCEL.to_int(decel_spt2) << (ACC_FRAC - ACCEL.frac)
+    ratio, whole = 0.0, True
     for (c1, v1), (c2, v2) in itertools.pairwise(samples):
-        drop = (abs(v1) - abs(v2)) / 2**ACC_FRAC
+        drop = abs(v1) - abs(v2)
         ticks = (c2 - c1 + 2 * slack_cycles) // TICK + 1
-        ratio = max(ratio, drop / (decel_spt2 * ticks))
-        est = max(est, drop / ((c2 - c1) / TICK))
-    return ratio, est
+        ratio = max(ratio, drop / 2**ACC_FRAC / (decel_spt2 * ticks))
+        if v2 != 0 and drop % step:
+            whole = False
+    return ratio, whole

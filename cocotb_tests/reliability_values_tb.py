@@ -59,9 +59,9 @@ async def underrun_controlled_stop(dut: Any) -> None:
     cause = await tb.drv.fault_cause()
     assert "underrun" in faults and cause["source"] == _source("underrun"), (faults, cause)
     assert await tb.state() == 0 and tb.enable_pins() == 0, "not idle / enables on after stop"
-    ratio, est = decel_ratio(samples, decel)
-    assert ratio <= 1.0 and samples[-1][1] == 0, (
-        f"decel {est:.3f} steps/tick² (bound ratio {ratio:.2f}) vs {decel}: {samples}")
+    ratio, whole = decel_ratio(samples, decel)
+    assert ratio <= 1.0 and whole and samples[-1][1] == 0, (
+        f"decel bound ratio {ratio:.2f}, whole steps of {decel}: {whole}; {samples}")
     extra = []
     for a in range(AXES):
         pos = await tb.drv.position(a)
@@ -73,7 +73,7 @@ async def underrun_controlled_stop(dut: Any) -> None:
     tb.assert_no_violations()
     record_figures("underrun", {"scenarios": 1, "faults": 1, "violations": 0,
                                 "pulses_checked": tb.mon.checked_pulses,
-                                "decel_estimate_spt2": est, "decel_limit_spt2": decel,
+                                "decel_limit_spt2": decel, "decel_bound_ratio": ratio,
                                 "stop_steps": extra})
 
 
