@@ -1,4 +1,5 @@
-"""PNG plots of planning results: kinematics per axis with limits, and convergence curves.
+"""PNG plots of planning results: kinematics per axis with limits, spline against jerk-optimal
+side by side, and convergence curves.
 
 matplotlib runs on the non-interactive Agg backend, so plots work without a display.
 """
@@ -16,7 +17,8 @@ import numpy as np
 
 from sw.plan.result import PlanResult
 
-__all__ = ["plot_convergence", "plot_kinematics", "write_plan_report"]
+__all__ = ["plot_comparison", "plot_convergence", "plot_kinematics", "write_comparison",
+           "write_plan_report"]
 
 _QUANTITIES = (("position", ""), ("velocity", "/s"), ("acceleration", "/s²"), ("jerk", "/s³"))
 
@@ -76,6 +78,129 @@ def plot_kinematics(
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def _samples(traj, samples: int) -> np.ndarray:
+    t = np.linspace(0.0, traj.duration, samples)
+    t[-1] = np.nextafter(traj.duration, 0.0)  # PPoly without extrapolation is NaN at the end
+    return t
+
+
+def plot_comparison(
+    results: Sequence[PlanResult],
+    waypoints: np.ndarray,
+    limits: np.ndarray,
+    units: Sequence[str],
+    path: Path,
+    title: str = "",
+    samples: int = 3000,
+) -> Path:
+    """Several results over the same axes on one time axis: p / v / a / j rows, one column per
+    axis, one colour per result, ± limits dashed, each result's waypoint times marked.
+
+    Meant for the spline ``optimal`` against ``jerk-optimal`` (``packmotion plan
+    --compare-jerk-optimal``): the jerk-optimal profile rides its limits for longer and ends
+    earlier; the legend gives each total and the ratio between them.
+
+    Parameters
+    ----------
+    results : sequence of PlanResult
+        Results covering the same axes, in the same order.
+    waypoints : ndarray, shape (n_points, n_axes)
+        Waypoints [unit] of those axes.
+    limits : ndarray, shape (n_axes, 3)
+        vmax, amax, jmax per axis.
+    units : sequence of str
+        Axis units, for the labels.
+    path : Path
+        Output PNG.
+    """
+    axes_names = list(results[0].axes)
+    for r in results[1:]:
+        if list(r.axes) != axes_names:
+            raise ValueError(f"Results to compare must cover the same axes, not {axes_names!r} "
+                             f"and {list(r.axes)!r}")
+    n_ax = len(axes_names)
+    # one axis alone (per-axis mode) still gets room for the title and the legend
+    fig, axs = plt.subplots(4, n_ax, figsize=(max(3.6 * n_ax + 1.2, 8.0), 10), sharex=True,
+                            squeeze=False)
+    colours = ("C0", "C1", "C2", "C4")
+    for k, r in enumerate(results):
+        traj = r.trajectory
+        t = _samples(traj, samples)
+        c = colours[k % len(colours)]
+        label = f"{r.method} ({r.model}): {r.total_s:.3f} s"
+        for d in range(4):
+            values = traj.evaluate(t, d)
+            for a in range(n_ax):
+                ax = axs[d, a]
+                ax.plot(t, values[:, a], lw=1.1, color=c, label=label if (d, a) == (0, 0) else None)
+                if d == 0:
+                    ax.plot(traj.knot_times, waypoints[:, a], "o", ms=3.5, color=c,
+                            mfc="white" if k else c)
+                # waypoint times of each result, as ticks along the bottom of every panel
+                ax.plot(traj.knot_times, np.zeros_like(traj.knot_times), "|", ms=6, color=c,
+                        transform=ax.get_xaxis_transform())
+    bound = max(r.lower_bound_s for r in results)
+    for a in range(n_ax):
+        for d in range(4):
+            axs[d, a].axvline(bound, color="0.4", ls=":", lw=1.0)
+        axs[0, a].set_title(f"{axes_names[a]} [{units[a]}]")
+        for d in range(1, 4):
+            lim = limits[a, d - 1]
+            for sign in (1, -1):
+                axs[d, a].axhline(sign * lim, ls="--", color="C3", lw=0.8)
+            axs[d, a].set_ylim(-1.15 * lim, 1.15 * lim)
+        axs[3, a].set_xlabel("t [s]")
+    for d, (qty, suffix) in enumerate(_QUANTITIES):
+        axs[d, 0].set_ylabel(f"{qty} [{units[0]}{suffix}]")
+    for ax in axs.ravel():
+        ax.grid(True, color="0.92", lw=0.5)
+    handles, labels = axs[0, 0].get_legend_handles_labels()
+    handles.append(plt.Line2D([], [], ls="--", color="C3", lw=0.8))
+    labels.append("± limit")
+    handles.append(plt.Line2D([], [], ls=":", color="0.4", lw=1.0))
+    labels.append(f"lower bound {bound:.3f} s")
+    fig.legend(handles, labels, loc="upper center", ncol=len(labels) if n_ax > 2 else 2,
+               fontsize=9,
+               bbox_to_anchor=(0.5, 0.955), frameon=False)
+    if not title:
+        mode = results[0].mode
+        mode = mode if mode == "sync" else f"{mode} {axes_names[0]}"
+        title = f"{mode}: " + " vs ".join(f"{r.method} {r.total_s:.3f} s" for r in results)
+        if len(results) == 2 and results[0].total_s > 0:
+            title += f" ({results[1].total_s / results[0].total_s:.1%})"
+    fig.suptitle(title, y=0.99)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def write_comparison(
+    spline: Sequence[PlanResult],
+    jerk: Sequence[PlanResult],
+    waypoints: np.ndarray,
+    limits: np.ndarray,
+    axis_names: Sequence[str],
+    units: Sequence[str],
+    out: Path,
+) -> list[Path]:
+    """One side-by-side PNG per pair of results covering the same axes (sync: one; per-axis:
+    one per axis): ``compare_<mode>[_<axis>].png``. Returns the paths."""
+    index = {name: i for i, name in enumerate(axis_names)}
+    by_axes = {tuple(r.axes): r for r in jerk}
+    paths = []
+    for r in spline:
+        other = by_axes.get(tuple(r.axes))
+        if other is None:
+            continue
+        cols = [index[a] for a in r.axes]
+        stem = r.mode if r.mode == "sync" else f"{r.mode}_{r.axes[0]}"
+        paths.append(plot_comparison([r, other], waypoints[:, cols], limits[cols],
+                                     [units[c] for c in cols], out / f"compare_{stem}.png"))
+    return paths
 
 
 def plot_convergence(

@@ -110,3 +110,40 @@ def test_paper_needs_a_paper_section(capsys, tmp_path: Path) -> None:
     job.write_text(text[: text.index("[paper]")])
     assert main(["paper", str(job)]) == 2
     assert "no [paper] section" in capsys.readouterr().err
+
+
+def test_plan_reports_the_jerk_bound(capsys) -> None:
+    """The issue's 14.043 s (the slowest joint's own bound) beside a sync result, in JSON and
+    in the table."""
+    out = _json(capsys, ["plan", "--method", "optimal", "--json"])
+    (res,) = out["results"]
+    assert set(res["bounds_s"]) == {"distance", "reversal", "stop", "jerk"}, res["bounds_s"]
+    assert res["bounds_s"]["jerk"] == pytest.approx(14.043, abs=5e-4), res["bounds_s"]
+    assert res["lower_bound_s"] == pytest.approx(14.043, abs=5e-4), res
+    assert res["bounds_s"]["reversal"] == pytest.approx(11.18, abs=0.01), res["bounds_s"]
+    assert main(["plan", "--method", "optimal"]) == 0
+    text = capsys.readouterr().out
+    assert "jerk 14.0429" in text and "reversal 11.1807" in text, text
+
+
+def test_compare_jerk_optimal_json_and_plot(capsys, tmp_path: Path) -> None:
+    out = _json(capsys, ["plan", "--method", "optimal", "--compare-jerk-optimal", "--out",
+                         str(tmp_path), "--json"])
+    (spline,) = out["results"]
+    assert out["compare"]["method"] == "jerk-optimal", out["compare"]
+    (jerk,) = out["compare"]["results"]
+    assert spline["feasible"] and jerk["feasible"], (spline, jerk)
+    assert spline["total_s"] <= 1.0005 * T_STAR_SYNC, spline["total_s"]
+    assert jerk["total_s"] <= 15.25, jerk["total_s"]  # the issue's sync target (4 axes)
+    for r in (spline, jerk):
+        for name, bound in r["bounds_s"].items():
+            assert r["total_s"] >= bound, (name, r["total_s"], bound)
+    png = tmp_path / "compare_sync.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 50_000, png
+    assert (tmp_path / "kinematics_optimal_sync.png").exists()
+
+
+def test_compare_jerk_optimal_needs_a_compared_method(capsys) -> None:
+    assert main(["plan", "--method", "baseline", "--compare-jerk-optimal"]) == 2
+    err = capsys.readouterr().err
+    assert "--compare-jerk-optimal" in err and "'baseline'" in err, err

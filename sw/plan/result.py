@@ -35,9 +35,14 @@ class PlanResult:
     waypoint_error : float
         Largest waypoint miss [axis unit].
     lower_bound_s : float
-        The best proven lower bound on the total [s] (max over the axes covered).
+        The best proven lower bound on the total [s] (max over the axes covered) that applies
+        to this result: the jerk bound for C2 trajectories, the distance bound for
+        discontinuous ones (:func:`sw.plan.run.result_bounds`). The total is never below it.
     bounds_s : dict
-        Each bound (distance, reversal, stop) [s], max over the axes covered.
+        Each bound [s], max over the axes covered (:func:`sw.bounds.lower_bound`): ``distance``
+        (Σ|Δq|/vmax), ``reversal`` (v/a, rest-to-rest between reversals), ``stop`` (jerk-limited
+        rest-to-rest between stop waypoints) and ``jerk`` (jerk-limited, reversal to reversal
+        with free accelerations there: the tightest; 14.043 s for the paper's case in sync).
     evaluations : int
         Fitness evaluations the planner spent.
     wall_s : float

@@ -24,7 +24,14 @@ from sw.plan.result import PlanResult
 from sw.progress import ProgressBar
 from sw.trajectory import PiecewiseCubic
 
-__all__ = ["align_to_ticks", "feasible_durations", "plan_job", "plan_problem", "problems_for"]
+__all__ = [
+    "align_to_ticks",
+    "feasible_durations",
+    "plan_job",
+    "plan_problem",
+    "problems_for",
+    "result_bounds",
+]
 
 
 def problems_for(job: Job, mode: str, model: str, budget: int | None) -> list[PlanProblem]:
@@ -105,6 +112,36 @@ def align_to_ticks(
     raise RuntimeError(f"Could not align durations {h0!r} to {tick_hz} Hz ticks feasibly")
 
 
+def result_bounds(
+    problem: PlanProblem, kinds: Sequence[str] | None = None, continuous: bool = True
+) -> tuple[dict[str, float], float]:
+    """The lower bounds [s] reported beside a result, and the one it must not fall below.
+
+    Parameters
+    ----------
+    problem : PlanProblem
+        Waypoints and limits; with several axes each bound is the max over them.
+    kinds : sequence of str, optional
+        ``stop`` / ``via`` per waypoint, only for planners that hold v = a = 0 at the interior
+        stops (jerk-optimal). A spline passes through them, so for splines the bounds assume
+        rest at the ends only; using the stops there could put a bound above a valid spline.
+    continuous : bool
+        Whether the trajectory is C2. The reversal and jerk bounds need v and a continuous; a
+        discontinuous (paper-literal) trajectory is held only to the distance bound.
+
+    Returns
+    -------
+    bounds : dict
+        ``{"distance", "reversal", "stop", "jerk"}`` [s], max over the axes.
+    best : float
+        The largest applicable bound [s].
+    """
+    b = lower_bound(problem.waypoints, problem.vmax, problem.amax, problem.jmax, kinds)
+    bounds = {k: float(np.max(v)) for k, v in b.items() if k != "best"}
+    best = float(np.max(b["best"])) if continuous else bounds["distance"]
+    return bounds, best
+
+
 def plan_problem(
     problem: PlanProblem,
     method: str,
@@ -156,9 +193,8 @@ def plan_problem(
         evaluations = int(getattr(out, "evaluations", evaluations) or 0)
     rep = check_trajectory(traj, problem.waypoints, problem.vmax, problem.amax, problem.jmax)
     wall = time.perf_counter() - t0
-    b = lower_bound(problem.waypoints, problem.vmax, problem.amax, problem.jmax, kinds)
-    bounds = {k: float(np.max(v)) for k, v in b.items() if k != "best"}
-    best = float(np.max(b["best"]))
+    bounds, best = result_bounds(problem, kinds if method == "jerk-optimal" else None,
+                                 rep.continuous)
     total = float(np.sum(h))
     assert_not_below(total, best, f"{method} {mode} {','.join(problem.axis_names)}")
     return PlanResult(
