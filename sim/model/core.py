@@ -12,7 +12,7 @@ The block models are composed exactly as ``hdl/top.py`` wires the blocks:
   ``stop_request`` and the inhibits, fed back to the datapath in the same cycle), enables, IRQ.
   The datapath's sticky flags are its spare faults, hidden in the cycle their clear applies.
 - :mod:`sim.model.inputs` (synchroniser, polarity, debounce) for the pins, and the watchdog
-  rule of :mod:`sim.model.watchdog` (kept incrementally here, see :class:`_Watchdog`).
+  rule of :mod:`sim.model.watchdog` (kept incrementally: :mod:`sim.model.watchdog_live`).
 
 Relation to AXI4-Lite (``hdl/axi_lite.py``): ``r_stb`` is the AR handshake cycle (R valid one
 cycle later), ``w_stb`` the cycle of the later of the AW / W handshakes (B valid one cycle
@@ -29,15 +29,17 @@ Imports neither amaranth nor cocotb; integers only.
 from __future__ import annotations
 
 import bisect
-from dataclasses import dataclass
 
 from sw.formats import ACC_FRAC, min_tick_log2
-from sw.regmap import REGMAP, Access, RegisterMap, build_regmap
+from sw.regmap import REGMAP, RegisterMap, build_regmap
 
+from .core_registers import PARAM_REGS, RegisterSide, record
 from .datapath import DatapathModel, State
 from .inputs import Changes, InputsModel, value_at
 from .interlocks import InterlocksModel
+from .lookahead import restore_stepgen, restore_track, snap_stepgen, snap_track
 from .regbank import RegBankModel
+from .watchdog_live import LiveWatchdog
 
 __all__ = ["DP_FLAGS", "PINS", "SPARE_NAMES", "CoreModel"]
 
@@ -51,119 +53,9 @@ routes each datapath flag there by name."""
 PINS = ("estop_n", "limit_min", "limit_max", "alarm", "material")
 _GROUP = {"estop_n": "estop", "limit_min": "limit_min", "limit_max": "limit_max",
           "alarm": "alarm", "material": "material"}
-_PARAM_REGS = {"STEP_LEN": "step_len", "STEP_SPACE": "step_space", "DIR_SETUP": "dir_setup",
-               "DIR_HOLD": "dir_hold", "JOG_VEL": "jog_vel", "JOG_ACCEL": "jog_accel",
-               "JOG_JERK": "jog_jerk", "STOP_DECEL": "stop_decel", "VMAX": "vmax"}
-_TIMING = ("step_len", "step_space", "dir_setup", "dir_hold")
-_MASK64 = (1 << 64) - 1
 
 
-class _Watchdog:
-    """``expired`` of ``hdl.watchdog`` as a change list, kept incrementally.
-
-    The rule of :func:`sim.model.watchdog.predict_watchdog`: at an event cycle ``t`` (period
-    write or kick) with ``p = period(t)``: ``p == 0`` disarms and clears; a kick arms, clears
-    and restarts the count; else an armed watchdog expires on the edge ending ``t`` if
-    ``t - last_kick >= p``. Between events it expires on the edge ending
-    ``max(t + 1, last_kick + p)``, visible one cycle later. Events come in nondecreasing cycles.
-    """
-
-    def __init__(self) -> None:
-        self.period = 0
-        self.armed = 0
-        self.expired = 0
-        self.last_kick = 0
-        self.changes: Changes = []  # confirmed (cycle, expired) changes
-        self.pending: int | None = None  # predicted expiry (first cycle expired reads 1)
-
-    def _settle(self, t: int) -> None:
-        if self.pending is not None and self.pending <= t:
-            self.changes.append((self.pending, 1))
-            self.expired = 1
-        self.pending = None
-
-    def event(self, t: int, *, period: int | None = None, kick: bool = False) -> None:
-        self._settle(t)
-        if period is not None:
-            self.period = period
-        p = self.period
-        was = self.expired
-        if p == 0:
-            self.armed = self.expired = 0
-        elif kick:
-            self.armed, self.expired, self.last_kick = 1, 0, t
-        elif self.armed and not self.expired and t - self.last_kick >= p:
-            self.expired = 1
-        if self.expired != was:
-            self.changes.append((t + 1, self.expired))
-        if self.armed and not self.expired:
-            self.pending = max(t + 1, self.last_kick + p) + 1
-
-    def value(self, c: int) -> int:
-        if self.pending is not None and c >= self.pending:
-            return 1
-        return value_at(self.changes, c, 0)
-
-    def next_change(self, c: int) -> int | None:
-        i = bisect.bisect_right(self.changes, (c, 2))
-        if i < len(self.changes):
-            return self.changes[i][0]
-        return self.pending if self.pending is not None and self.pending > c else None
-
-
-@dataclass
-class _SgSnap:
-    """What one step generator model's ``advance`` changes (to undo a look-ahead)."""
-
-    regs: tuple[int, ...]
-    n_rises: int
-    n_dirs: int
-    n_waits: int
-    last_wait: tuple[int, int] | None
-
-
-_SG_REGS = ("c", "step", "dir", "pos", "t_high", "t_space", "t_hold", "t_setup")
-
-
-@dataclass
-class _TrackSnap:
-    """What ``CmdTrack.generate`` changes beyond trimming pieces that end before it started."""
-
-    gen: int
-    last_v: int
-    n_ev: int
-    last_ev: tuple[int, int] | None
-
-
-def _snap_track(tr: object) -> _TrackSnap:
-    return _TrackSnap(tr.gen, tr.last_v, len(tr.ev_c),
-                      (tr.ev_c[-1], tr.ev_v[-1]) if tr.ev_c else None)
-
-
-def _restore_track(tr: object, s: _TrackSnap) -> None:
-    tr.gen, tr.last_v = s.gen, s.last_v
-    del tr.ev_c[s.n_ev:]
-    del tr.ev_v[s.n_ev:]
-    if s.last_ev is not None:
-        tr.ev_c[-1], tr.ev_v[-1] = s.last_ev
-
-
-def _snap(sg: object) -> _SgSnap:
-    return _SgSnap(tuple(getattr(sg, r) for r in _SG_REGS), len(sg.rises), len(sg.dir_changes),
-                   len(sg.waits), sg.waits[-1] if sg.waits else None)
-
-
-def _restore(sg: object, s: _SgSnap) -> None:
-    for r, v in zip(_SG_REGS, s.regs, strict=True):
-        setattr(sg, r, v)
-    del sg.rises[s.n_rises:]
-    del sg.dir_changes[s.n_dirs:]
-    del sg.waits[s.n_waits:]
-    if s.last_wait is not None:
-        sg.waits[-1] = s.last_wait
-
-
-class CoreModel:
+class CoreModel(RegisterSide):
     """The motion core at register level, bit-exact with ``hdl.top.MotionCore``.
 
     Parameters
@@ -212,7 +104,7 @@ class CoreModel:
         self.bank.drive_fields("CLK_HZ", hz=clk_hz)
         # The datapath model's parameters start at 0; the bank's start at their resets.
         for a in range(axes):
-            for short, param in _PARAM_REGS.items():
+            for short, param in PARAM_REGS.items():
                 reg = self.regmap.by_name(f"AXIS{a}_{short}")
                 self.dp.set_param(0, param, reg.fields[0].decode(reg.reset), a)
         self.now = 0  # every cycle < now is processed
@@ -224,7 +116,7 @@ class CoreModel:
         self._clr: dict[int, int] = {}  # FAULT clear pulses by cycle
         self._state_at_head = State.IDLE
         self._run_tick: Changes = [(0, 0)]  # RUN_TICK: value from that cycle on
-        self._wdt = _Watchdog()
+        self._wdt = LiveWatchdog()
         # Pins: raw change lists of each group's pin word; conditioning settings as schedules.
         ones = (1 << axes) - 1
         self._pin_idle = {"estop": 1, "limit_min": ones, "limit_max": ones, "alarm": ones,
@@ -269,7 +161,7 @@ class CoreModel:
         if self._state_at_head == State.ARMED and dp.state == State.RUN:
             # Armed -> Run: the first record loaded in cycle c - 1; the top latches TICKS
             # as it reads in cycle c (one cycle after the state change), visible from c + 1.
-            _record(self._run_tick, c + 1, c // self.T)
+            record(self._run_tick, c + 1, c // self.T)
         self._state_at_head = dp.state
         flags = self._dp_flags(c)
         clr = self._clr.get(c, 0)
@@ -314,8 +206,8 @@ class CoreModel:
                     self._dp_levels[key] = v
         fifo_low = int(dp.fifo_level() < b.field("FIFO_LOW_WATER", "records"))
         irq = out["irq"] | (fifo_low & b.field("IRQ_ENABLE", "fifo_low"))
-        _record(self.enable_changes, c, out["enable"])
-        _record(self.irq_changes, c, irq)
+        record(self.enable_changes, c, out["enable"])
+        record(self.irq_changes, c, irq)
 
     def _next_boundary(self, c: int, limit: int) -> int:
         """End of the chunk [c, n) in which every input of every block model is constant."""
@@ -352,8 +244,8 @@ class CoreModel:
         first = None
         for a in range(self.axes):
             sg = dp.sgs[a]
-            snaps.append(_snap(sg))
-            track_snaps.append(_snap_track(dp.tracks[a]))
+            snaps.append(snap_stepgen(sg))
+            track_snaps.append(snap_track(dp.tracks[a]))
             dp.tracks[a].generate(upto)
             sg.advance(upto)
             k = max(snaps[-1].n_waits - 1, 0)
@@ -365,9 +257,9 @@ class CoreModel:
         if first is None or first + 1 >= n:
             return n
         for a in range(self.axes):
-            _restore(dp.sgs[a], snaps[a])
+            restore_stepgen(dp.sgs[a], snaps[a])
             # the datapath may add a piece from first + 1 on (a kill rebases the axes)
-            _restore_track(dp.tracks[a], track_snaps[a])
+            restore_track(dp.tracks[a], track_snaps[a])
         return first + 1
 
     # --- datapath flags, conditioned inputs --------------------------------------------------
@@ -485,147 +377,6 @@ class CoreModel:
                 f">= {self.now} (processed), not {cycle!r}")
         self._last_tx = cycle
 
-    def _strobe(self, e: int, name: str, word: int) -> None:
-        dp = self.dp
-        if name == "SEG_DATA":
-            dp.push_word(e, word)
-        elif name == "CTRL":
-            for bit, s in enumerate(("start", "stop", "abort")):
-                if word >> bit & 1:
-                    dp.strobe(e, s)
-        elif name == "WDT_KICK":
-            self._wdt.event(e, kick=True)
-        else:
-            axis = self.regmap.by_name(name).axis
-            if word & 1:
-                dp.strobe(e, "jog_start", 1 << axis)
-            if word >> 1 & 1:
-                dp.strobe(e, "jog_stop", 1 << axis)
-
-    def _clear(self, e: int, name: str, bits: int) -> None:
-        if name == "MATERIAL_EVENT":
-            if bits & 1:
-                self.ilk.clear_material(e)
-            return
-        self._clr[e] = bits
-        self.ilk.clear(e, bits)
-        dp_mask = sum(1 << i for i, sb in enumerate(self._spare_bit) if bits >> sb & 1)
-        if dp_mask:
-            self.dp.strobe(e, "clear_flags", dp_mask)
-
-    def _rw_changed(self, e: int, name: str) -> None:
-        """An RW register's value changed from cycle ``e`` on: tell the blocks that sample it
-        (those read at every head, such as ENABLE or FAULT_REACTION, need nothing)."""
-        b = self.bank
-        reg = self.regmap.by_name(name)
-        if reg.axis is not None:
-            short = name.split("_", 1)[1]
-            param = _PARAM_REGS.get(short)
-            if param is not None:
-                field = reg.fields[0].name
-                v = b.field(name, field)
-                self.dp.set_param(e, param, v, reg.axis)
-                if param in _TIMING:
-                    self._zero_timing(e, (param, reg.axis), v == 0)
-            return
-        if name == "WDT_PERIOD":
-            self._wdt.event(e, period=b.field(name, "cycles"))
-        elif name == "DEBOUNCE":
-            self._debounce.append((e, b.field(name, "cycles")))
-            for g in self._cond:
-                self._recondition(g)
-        elif name == "INPUT_POLARITY":
-            word = b.value(name)
-            for g in self._polarity:
-                f = reg.field(g)
-                if f.decode(word) != f.decode(self._pol_word):
-                    self._polarity[g].append((e, f.decode(word)))
-                    self._recondition(g)
-            self._pol_word = word
-        elif name == "OUTPUTS":
-            _record(self.gripper_changes, e, b.field(name, "gripper"))
-
-    def _zero_timing(self, e: int, key: tuple[str, int], zero: bool) -> None:
-        before = bool(self._zero_params)
-        if zero:
-            self._zero_params.add(key)
-        else:
-            self._zero_params.discard(key)
-        after = bool(self._zero_params)
-        if after and not before:
-            self._zero_spans.append([e, None])
-        elif before and not after:
-            self._zero_spans[-1][1] = e
-
-    # --- what the fabric drives into the bank ----------------------------------------------
-
-    def _drive(self, name: str, c: int) -> None:
-        """Drive the ``R`` fields of register ``name`` (both halves of a pair) at cycle ``c``."""
-        b, dp, ilk = self.bank, self.dp, self.ilk
-        reg = self.regmap.by_name(name)
-        h = {k: ilk.history[k][-1][1] for k in ilk.OUTPUTS}
-        if reg.wide is not None:
-            wide = self.regmap.wide[reg.wide]
-            if wide.access is not Access.R:
-                return
-            if reg.wide == "TICKS":
-                v = c // self.T
-            elif reg.wide.endswith("_VEL"):
-                v = dp.tracks[reg.axis].vel_at(c)
-            else:  # RUN_TICK
-                v = value_at(self._run_tick, c, 0)
-            v &= _MASK64
-            b.drive(wide.lo.name, v & 0xFFFF_FFFF)
-            b.drive(wide.hi.name, v >> 32)
-            return
-        n_mask = (1 << self.axes) - 1
-        if reg.axis is not None:
-            a = reg.axis
-            short = name.split("_", 1)[1]
-            if short == "POS":
-                b.drive(name, dp.sgs[a].pos & 0xFFFF_FFFF)
-            elif short == "AXIS_STATUS":
-                b.drive_fields(
-                    name, moving=int(dp.tracks[a].vel_at(c) != 0), dir=dp.sgs[a].dir,
-                    limit_min=self._cond_at("limit_min", c) >> a & 1,
-                    limit_max=self._cond_at("limit_max", c) >> a & 1,
-                    alarm=self._cond_at("alarm", c) >> a & 1,
-                    inhibit_pos=h["inhibit_pos"] >> a & 1, inhibit_neg=h["inhibit_neg"] >> a & 1,
-                    enabled=h["enable"] >> a & 1)
-            return
-        if name == "STATUS":
-            st = dp.state
-            running = st in (State.ARMED, State.RUN)
-            level = dp.fifo_level()
-            b.drive_fields(
-                name, state=int(running or st == State.STOP) | int(st in (State.JOG,
-                                                                          State.STOP)) << 1,
-                fifo_empty=int(level == 0), fifo_full=int(level >= self.fifo_depth),
-                fault=h["fault"], estop_in=self._cond_at("estop", c),
-                enabled=int(h["enable"] != 0), jogging=int(st == State.JOG))
-        elif name == "FAULT":
-            b.drive(name, h["faults"])
-        elif name == "FAULT_CAUSE":
-            b.drive_fields(name, source=h["cause_source"] + 1 if h["cause_valid"] else 0,
-                           axis=h["cause_axis"], side=h["cause_side"])
-        elif name == "IRQ_STATUS":
-            fifo_low = int(dp.fifo_level() < b.field("FIFO_LOW_WATER", "records"))
-            word = h["irq_pending"] & ((1 << (len(self._irq_names) - 1)) - 1)
-            word |= (fifo_low & b.field("IRQ_ENABLE", "fifo_low")) << (len(self._irq_names) - 1)
-            b.drive(name, word)
-        elif name == "FIFO_LEVEL":
-            b.drive_fields(name, records=dp.fifo_level())
-        elif name == "SEG_DONE":
-            b.drive_fields(name, records=dp.records_done & 0xFFFF_FFFF)
-        elif name == "INPUTS":
-            b.drive_fields(name, estop=self._cond_at("estop", c),
-                           material=self._cond_at("material", c),
-                           limit_min=self._cond_at("limit_min", c) & n_mask,
-                           limit_max=self._cond_at("limit_max", c) & n_mask,
-                           alarm=self._cond_at("alarm", c) & n_mask)
-        elif name == "MATERIAL_EVENT":
-            b.drive(name, h["material_event"])
-
     # --- outputs -------------------------------------------------------------------------------
 
     def step_edges(self, axis: int) -> list[int]:
@@ -643,14 +394,6 @@ class CoreModel:
     def state(self) -> int:
         """Datapath state (:class:`sim.model.datapath.State`) at the horizon."""
         return self.dp.state
-
-
-def _record(changes: Changes, c: int, v: int) -> None:
-    if changes[-1][1] != v:
-        if changes[-1][0] == c:
-            changes[-1] = (c, v)
-        else:
-            changes.append((c, v))
 
 
 def _next_change(changes: Changes, c: int) -> int | None:
