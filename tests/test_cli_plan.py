@@ -147,3 +147,40 @@ def test_compare_jerk_optimal_needs_a_compared_method(capsys) -> None:
     assert main(["plan", "--method", "baseline", "--compare-jerk-optimal"]) == 2
     err = capsys.readouterr().err
     assert "--compare-jerk-optimal" in err and "'baseline'" in err, err
+
+
+def test_bench_beyond_one_case(tmp_path: Path) -> None:
+    """``bench/beyond.py`` on z alone, through its subprocess worker: the row, the JSON file
+    and the Markdown table, against the paper's and the issue's numbers."""
+    from bench.beyond import run
+
+    data = run(tmp_path, cases=("z",))
+    saved = json.loads((tmp_path / "beyond.json").read_text())
+    assert saved["rows"] == data["rows"] and not saved["failed"], saved
+    (row,) = saved["rows"]
+    assert row["axes"] == ["z"] and row["paper_method3_stated_s"] == 8.2976, row
+    assert row["optimal"]["total_s"] <= 1.0005 * T_STAR_AXIS[2], row["optimal"]
+    assert row["jerk-optimal"]["total_s"] <= 1.002 * 14.064, row["jerk-optimal"]
+    assert row["optimal"]["feasible"] and row["jerk-optimal"]["feasible"], row
+    assert row["bounds_s"]["jerk"] == pytest.approx(14.043, abs=5e-4), row["bounds_s"]
+    for m in ("optimal", "jerk-optimal"):
+        for name, bound in row["bounds_s"].items():
+            assert row[m]["total_s"] >= bound, (m, name, row[m]["total_s"], bound)
+    # the paper's stated method-3 total lies below the bound: no controller can reach it
+    assert row["paper_method3_stated_s"] < row["lower_bound_s"], row
+
+
+def test_bench_beyond_markdown_table() -> None:
+    from bench.beyond import markdown_table
+
+    row = {"case": "sync", "axes": ["x", "y", "z"], "paper_method3_stated_s": None,
+           "optimal": {"total_s": 17.6, "feasible": True, "wall_s": 0.1},
+           "jerk-optimal": {"total_s": 15.0, "feasible": False, "wall_s": 3.0},
+           "bounds_s": {"distance": 5.0, "reversal": 11.0, "stop": 11.0, "jerk": 14.0},
+           "lower_bound_s": 14.0}
+    lines = markdown_table({"seed": 1, "rows": [row]}).splitlines()
+    assert lines[0].startswith("| case | paper m3 stated | spline optimal | jerk-optimal"), lines
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    assert cells[:5] == ["sync (x,y,z)", "–", "17.6000", "**15.0000**", "0.852"], cells
+    assert cells[5:10] == ["5.0000", "11.0000", "11.0000", "14.0000", "1.000000"], cells
+    assert cells[10] == "yes / NO", cells
