@@ -41,7 +41,7 @@ async def _layer(bus: ModelBus, job: Job, fabric: FabricConfig, pattern: PalletP
                  layer: int, method: str, gripper_s: float) -> LayerRun:
     driver = MotionDriver(bus)
     info = await driver.connect()
-    configs = axis_configs(job, fabric.timing())
+    configs = axis_configs(job, fabric.timing(), fabric.clk_hz)
     spu = np.array([a.steps_per_unit for a in job.axes])
     per_layer = pattern.rows * pattern.columns
     boxes = range(layer * per_layer, (layer + 1) * per_layer)

@@ -73,7 +73,7 @@ async def run_session(
     info = await driver.connect()
     spu = [float(a.steps_per_unit) for a in job.axes]
     targets = np.rint(job.program.waypoints * np.array(spu)).astype(np.int64)
-    configs = axis_configs(job, fabric.timing())
+    configs = axis_configs(job, fabric.timing(), fabric.clk_hz)
     for a, cfg in enumerate(configs):
         await driver.configure_axis(a, cfg)
     await driver.set_enable((1 << len(configs)) - 1)

@@ -166,6 +166,12 @@ class MotionDriver:
             if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 65535:
                 raise DriverError(f"axes[{a}].{name} must be an integer in 1..65535 cycles, "
                                   f"not {v!r}")
+        timing_rate = self._core().clk_hz / (cfg.step_len + cfg.step_space)
+        if not cfg.max_rate_steps_s <= timing_rate:
+            raise DriverError(
+                f"axes[{a}].max_rate_steps_s = {cfg.max_rate_steps_s:g} steps/s exceeds the "
+                f"{timing_rate:g} steps/s the step timing allows (clock / (step_len + "
+                f"step_space) = {self._core().clk_hz} / {cfg.step_len + cfg.step_space})")
         await self.write(f"AXIS{a}_STEP_LEN", cycles=cfg.step_len)
         await self.write(f"AXIS{a}_STEP_SPACE", cycles=cfg.step_space)
         await self.write(f"AXIS{a}_DIR_SETUP", cycles=cfg.dir_setup)

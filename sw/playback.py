@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sw.check import limit_ratios
 from sw.driver import AxisConfig, MotionDriver
 from sw.formats import record_words
 from sw.job import Job
@@ -133,14 +134,27 @@ def prepare(
                         spu, tick_hz)
 
 
-def axis_configs(job: Job, timing: dict[str, int]) -> list[AxisConfig]:
+def axis_configs(job: Job, timing: dict[str, int], clk_hz: float | None = None
+                 ) -> list[AxisConfig]:
     """Per-axis core settings from the job's limits: VMAX just above the velocity limit, the
-    controlled stop at the acceleration limit; ``timing`` gives the step/dir cycle counts."""
+    controlled stop at the acceleration limit; ``timing`` gives the step/dir cycle counts.
+
+    With ``clk_hz``, VMAX is capped at the rate the step timing allows (clock / (step_len +
+    step_space)); :func:`execute` then refuses a plan that would need more."""
+    cap = float("inf") if clk_hz is None else clk_hz / (timing["step_len"] + timing["step_space"])
     return [
-        AxisConfig(max_rate_steps_s=ax.max_velocity * abs(ax.steps_per_unit) * VMAX_MARGIN,
+        AxisConfig(max_rate_steps_s=min(ax.max_velocity * abs(ax.steps_per_unit) * VMAX_MARGIN,
+                                        cap),
                    stop_decel_steps_s2=ax.max_acceleration * abs(ax.steps_per_unit), **timing)
         for ax in job.axes
     ]
+
+
+def _peak_rates(plan: PlaybackPlan) -> np.ndarray:
+    """Largest |velocity| of each axis over the plan [steps/s] (exact, closed form per piece)."""
+    traj = plan.result.trajectory
+    ones = np.ones(traj.n_axes)
+    return limit_ratios(traj, ones, ones, ones)[:, 0] * np.abs(plan.steps_per_unit)
 
 
 def approach(job: Job, here_steps: Sequence[int], plan: PlaybackPlan) -> PlaybackPlan | None:
@@ -170,6 +184,13 @@ async def execute(
     the FIFO every ``poll_s`` (choose it well below the FIFO's duration); with
     ``watchdog_s > 0`` the core's watchdog is armed and petted at every poll.
     """
+    peaks = _peak_rates(plan)
+    for a, (peak, cfg) in enumerate(zip(peaks, configs, strict=True)):
+        if peak > cfg.max_rate_steps_s:
+            raise PlaybackError(
+                f"axis {plan.result.axes[a]}: the plan needs {peak:.0f} steps/s, more than the "
+                f"{cfg.max_rate_steps_s:.0f} steps/s this axis is configured for (velocity "
+                "limit or step timing); refusing to run it")
     here = await driver.positions()
     if here != [int(x) for x in plan.expected_steps[0]]:
         raise PlaybackError(f"axes stand at {here} steps, the program starts at "

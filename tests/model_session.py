@@ -5,6 +5,7 @@ a refill loop that carries on through the ``timing_wait`` warning."""
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 from collections.abc import Awaitable, Callable
 
 import numpy as np
@@ -33,8 +34,11 @@ def session(body: Callable[[MotionDriver, ModelBus], Awaitable[None]], *, depth:
 
     async def main() -> None:
         await drv.connect()
+        # FAST's rate, capped at what 1 + 1 cycle pulses allow at this clock
+        fast = dataclasses.replace(FAST, max_rate_steps_s=min(FAST.max_rate_steps_s,
+                                                             clk_hz / 2))
         for a in range(AXES):
-            await drv.configure_axis(a, FAST)
+            await drv.configure_axis(a, fast)
         await drv.set_enable(0xF)
         await body(drv, bus)
 

@@ -253,7 +253,8 @@ def test_paper_trajectory_wall_time(clk: int, k: int) -> None:
     async def body(drv: MotionDriver, bus: ModelBus) -> None:
         for a in range(AXES):
             await drv.configure_axis(a, AxisConfig(step_len=2, step_space=2, dir_setup=2,
-                                                   dir_hold=2, max_rate_steps_s=50_000,
+                                                   dir_hold=2,
+                                                   max_rate_steps_s=min(50_000, clk / 4),
                                                    stop_decel_steps_s2=1e6))
         t0, cpu0 = time.perf_counter(), time.process_time()
         out["report"] = await stream(drv, bus, words, poll_s=0.005)

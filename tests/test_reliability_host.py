@@ -177,10 +177,6 @@ def test_limits_beyond_the_hardware_refused_at_configuration() -> None:
     assert vmax0 not in writes
 
 
-@pytest.mark.xfail(strict=True, reason="KNOWN GAP: neither sw.driver.configure_axis nor "
-                   "sw.playback checks the velocity limit against the step rate the pulse "
-                   "timing allows (clk / (step_len + step_space)); the core then only flags "
-                   "timing_wait while the axis lags its plan")
 def test_velocity_beyond_the_pulse_timing_rate_refused() -> None:
     """50 kHz clock, 10 + 10 cycle pulses: at most 2,500 steps/s. A job allowing 90 deg/s at
     100 steps/deg (9,000 steps/s) must be refused before motion."""
