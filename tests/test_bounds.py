@@ -255,3 +255,19 @@ def test_jerk_optimal_on_random_cases_respects_every_bound(seed: int) -> None:
         assert plan.total_s >= float(val.max()) * (1 - 1e-9), (name, plan.total_s, b, q)
     # The bound is close: within 10 % of the best found on these cases.
     assert plan.total_s <= 1.1 * float(b["best"].max()), (plan.total_s, b, q)
+
+
+@pytest.mark.parametrize("seed", [2, 5, 8])
+def test_spline_optimal_on_random_cases_respects_every_bound(seed: int) -> None:
+    from sw.plan.problem import PlanProblem
+    from sw.plan.run import plan_problem
+
+    rng = np.random.default_rng(seed)
+    q = np.round(rng.uniform(-100, 100, size=(6, 2)), 1)
+    v, a, j = rng.uniform(20, 100, 2), rng.uniform(20, 100, 2), rng.uniform(20, 100, 2)
+    res = plan_problem(PlanProblem(q, v, a, j), "optimal", show_progress=False)
+    assert res.feasible, res.max_ratio
+    for name, bound in res.bounds_s.items():
+        assert res.total_s >= bound * (1 - 1e-9), (name, res.total_s, res.bounds_s, q.tolist())
+    # reported beside the result, and it is the largest of them (all assume a C2 spline)
+    assert res.lower_bound_s == pytest.approx(max(res.bounds_s.values()), rel=1e-12)
