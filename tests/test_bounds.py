@@ -149,11 +149,23 @@ def test_reversal_to_reversal_hand_values() -> None:
 
 
 def _ruckig_min_free(d: float, v: float, a: float, j: float, rest0: bool, rest1: bool) -> float:
-    """Ruckig's time-optimal duration minimised over the free end accelerations (grid)."""
+    """Ruckig's time-optimal duration minimised over the free end accelerations: a 41 x 41
+    grid, then Nelder-Mead from its best point."""
+    from scipy.optimize import minimize
+
     cap = min(a, float(np.sqrt(2 * j * v)))  # larger |a| at v = 0 cannot be entered
+
+    def time_for(z: np.ndarray) -> float:
+        a0 = 0.0 if rest0 else float(np.clip(z[0], -cap, cap))
+        a1 = 0.0 if rest1 else float(np.clip(z[1], -cap, cap))
+        return _ruckig_time(d, v, a, j, a0, a1)
+
     g0 = [0.0] if rest0 else np.linspace(-cap, cap, 41)
     g1 = [0.0] if rest1 else np.linspace(-cap, cap, 41)
-    return min(_ruckig_time(d, v, a, j, float(x), float(y)) for x in g0 for y in g1)
+    best, x0, x1 = min((time_for(np.array([x, y])), x, y) for x in g0 for y in g1)
+    res = minimize(time_for, [x0, x1], method="Nelder-Mead",
+                   options={"xatol": 1e-9 * cap, "fatol": 1e-12})
+    return min(best, float(res.fun))
 
 
 @settings(max_examples=30, deadline=None)
@@ -169,10 +181,10 @@ def test_reversal_to_reversal_is_ruckigs_minimum(d: float, v: float, a: float, j
                                                  rest0: bool, rest1: bool) -> None:
     ours = reversal_to_reversal_vaj(d, v, a, j, rest0, rest1)
     ref = _ruckig_min_free(d, v, a, j, rest0, rest1)
-    # A bound: never above any motion ruckig finds; tight: the 41-point grid in each end
-    # acceleration gets within 2 % of it.
+    # A bound: never above any motion ruckig finds; and exactly ruckig's minimum over the end
+    # accelerations (measured: equal to 4e-16 relative over 150 random cases).
     assert ours <= ref * (1 + 1e-9), (d, v, a, j, rest0, rest1, ours, ref)
-    assert ours >= ref * 0.98 - 1e-9, (d, v, a, j, rest0, rest1, ours, ref)
+    assert ours >= ref * (1 - 1e-6), (d, v, a, j, rest0, rest1, ours, ref)
     if rest0 and rest1:
         assert ours == pytest.approx(rest_to_rest_vaj(d, v, a, j), rel=1e-9)
 
