@@ -17,7 +17,8 @@ from __future__ import annotations
 import json
 import sys
 
-from sw.teach.store import TeachPoint, TeachStore, _revision_checksum, point_checksum
+from sw.teach.store import TeachPoint, TeachStore
+from sw.teach.validate import point_checksum, revision_checksum
 
 __all__ = ["AXES", "POINTS_PER_PROGRAM", "SPU", "expected_steps", "program_name"]
 
@@ -92,7 +93,7 @@ def run_unsafe(path: str) -> None:
         # Transaction 1: the revision row (declaring n + 1 points) and the copied old points.
         db.execute("BEGIN IMMEDIATE")
         db.execute("INSERT INTO revision VALUES (?, ?, 0.0, 'append', ?, ?)",
-                   (pid, new_rev, n + 1, _revision_checksum(pid, new_rev, 0.0, "append", n + 1)))
+                   (pid, new_rev, n + 1, revision_checksum(pid, new_rev, 0.0, "append", n + 1)))
         rows = [(pid, new_rev, i, kind, label, steps, units,
                  point_checksum(pid, new_rev, i, kind, label, json.loads(steps),
                                 json.loads(units)))

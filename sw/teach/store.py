@@ -17,19 +17,43 @@ identity and values (for a point: program id, revision, index, kind, label, step
 :func:`point_checksum`). Every read verifies them, and a revision's declared point count and
 contiguous indices, so an edited, corrupted or missing row raises :class:`TeachCorruption`
 naming the program, revision and point.
+
+Layout
+------
+This module holds the SQLite schema and :class:`TeachStore` with its transactions. The point
+and record types, their validation and the checksums are in :mod:`sw.teach.validate`; the JSON
+export format is in :mod:`sw.teach.exchange`. Their public names are re-exported here, so
+``from sw.teach.store import TeachPoint, TeachError, ...`` keeps working.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
-import math
 import os
 import sqlite3
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+
+from sw.teach.exchange import EXPORT_SCHEMA_VERSION, export_document, parse_document
+from sw.teach.validate import (
+    POINT_KINDS,
+    Program,
+    ProgramInfo,
+    RevisionInfo,
+    StoredPoint,
+    TeachCorruption,
+    TeachError,
+    TeachPoint,
+    check_axes,
+    check_index,
+    check_name,
+    check_note,
+    check_point_for_axes,
+    point_checksum,
+    program_checksum,
+    revision_checksum,
+)
 
 __all__ = [
     "DB_SCHEMA_VERSION",
@@ -48,127 +72,6 @@ __all__ = [
 
 DB_SCHEMA_VERSION = 1
 """Layout version of the SQLite tables, kept in table ``meta``."""
-
-EXPORT_SCHEMA_VERSION = 1
-"""Version of the JSON export document (field ``schema_version``)."""
-
-POINT_KINDS = ("stop", "via")
-"""``stop``: the axes come to rest at the point; ``via``: the path passes through it moving."""
-
-_MAX_AXES = 16
-_MAX_STEPS = 2**31 - 1  # position counters are 32-bit signed in the fabric
-
-
-class TeachError(ValueError):
-    """Invalid teach input, unknown program or revision; nothing was written."""
-
-
-@dataclass(frozen=True)
-class TeachPoint:
-    """One taught point, all axes.
-
-    Attributes
-    ----------
-    steps : tuple[int, ...]
-        Position of every axis [motor steps], within the 32-bit signed counter range.
-    units : tuple[float, ...]
-        The same position in job units (mm, degrees), finite; must round to ``steps``.
-    kind : str
-        ``"stop"`` (come to rest here) or ``"via"`` (pass through moving).
-    label : str
-        Optional name for the point (e.g. ``"pick"``), at most 100 characters.
-    """
-
-    steps: tuple[int, ...]
-    units: tuple[float, ...]
-    kind: str = "stop"
-    label: str = ""
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.steps, (list, tuple)) or not all(
-                type(s) is int and -_MAX_STEPS - 1 <= s <= _MAX_STEPS for s in self.steps):
-            raise TeachError(f"Point steps must be a sequence of integers in "
-                             f"{-_MAX_STEPS - 1}..{_MAX_STEPS}, not {self.steps!r}")
-        if not isinstance(self.units, (list, tuple)) or not all(
-                type(u) in (int, float) and math.isfinite(u) for u in self.units):
-            raise TeachError(f"Point units must be a sequence of finite numbers, "
-                             f"not {self.units!r}")
-        if len(self.steps) != len(self.units) or not 1 <= len(self.steps) <= _MAX_AXES:
-            raise TeachError(f"Point steps and units must have the same length in "
-                             f"1..{_MAX_AXES}, not {len(self.steps)} and {len(self.units)}")
-        if self.kind not in POINT_KINDS:
-            raise TeachError(f"Point kind must be one of {POINT_KINDS}, not {self.kind!r}")
-        if not isinstance(self.label, str) or len(self.label) > 100:
-            raise TeachError(f"Point label must be a string of at most 100 characters, "
-                             f"not {self.label!r}")
-        object.__setattr__(self, "steps", tuple(self.steps))
-        object.__setattr__(self, "units", tuple(float(u) for u in self.units))
-
-    @classmethod
-    def from_steps(cls, steps: Sequence[int], steps_per_unit: Sequence[float],
-                   kind: str = "stop", label: str = "") -> TeachPoint:
-        """A point from counter readings [steps]; units = steps / steps_per_unit."""
-        _, spu = check_axes([f"a{i}" for i in range(len(steps_per_unit))], steps_per_unit)
-        if len(steps) != len(spu):
-            raise TeachError(f"Point steps must have {len(spu)} axes, not {len(steps)}")
-        return cls(tuple(steps), tuple(s / k for s, k in zip(steps, spu, strict=True)), kind,
-                   label)
-
-    @classmethod
-    def from_units(cls, units: Sequence[float], steps_per_unit: Sequence[float],
-                   kind: str = "stop", label: str = "") -> TeachPoint:
-        """A point from job units; steps = round(units * steps_per_unit), ties to even."""
-        _, spu = check_axes([f"a{i}" for i in range(len(steps_per_unit))], steps_per_unit)
-        if len(units) != len(spu):
-            raise TeachError(f"Point units must have {len(spu)} axes, not {len(units)}")
-        for u in units:
-            if type(u) not in (int, float) or not math.isfinite(u):
-                raise TeachError(f"Point units must be finite numbers, not {u!r}")
-        return cls(tuple(round(u * k) for u, k in zip(units, spu, strict=True)), tuple(units),
-                   kind, label)
-
-
-def check_name(name: object) -> str:
-    """Validate a program name: 1..100 printable characters without surrounding spaces."""
-    if (not isinstance(name, str) or not 1 <= len(name) <= 100 or name != name.strip()
-            or not name.isprintable()):
-        raise TeachError(f"Program name must be 1..100 printable characters without leading "
-                         f"or trailing spaces, not {name!r}")
-    return name
-
-
-def check_axes(axis_names: object, steps_per_unit: object
-               ) -> tuple[tuple[str, ...], tuple[float, ...]]:
-    """Validate axis names (unique identifiers) and positive finite steps per unit."""
-    if (not isinstance(axis_names, (list, tuple)) or not 1 <= len(axis_names) <= _MAX_AXES
-            or not all(isinstance(a, str) and a.isidentifier() for a in axis_names)
-            or len(set(axis_names)) != len(axis_names)):
-        raise TeachError(f"Axis names must be 1..{_MAX_AXES} unique identifiers, "
-                         f"not {axis_names!r}")
-    if (not isinstance(steps_per_unit, (list, tuple)) or len(steps_per_unit) != len(axis_names)
-            or not all(type(k) in (int, float) and math.isfinite(k) and k > 0
-                       for k in steps_per_unit)):
-        raise TeachError(f"Steps per unit must be {len(axis_names)} positive finite numbers "
-                         f"(one per axis), not {steps_per_unit!r}")
-    return tuple(axis_names), tuple(float(k) for k in steps_per_unit)
-
-
-def check_point_for_axes(point: object, steps_per_unit: Sequence[float], field: str
-                         ) -> TeachPoint:
-    """Validate a point against a program: a TeachPoint, right axis count, units match steps."""
-    if not isinstance(point, TeachPoint):
-        raise TeachError(f"{field} must be a TeachPoint, not {point!r}")
-    n = len(steps_per_unit)
-    if len(point.steps) != n:
-        raise TeachError(f"{field} must have {n} axes like its program, not "
-                         f"{len(point.steps)} (steps {point.steps!r})")
-    for a, (s, u, k) in enumerate(zip(point.steps, point.units, steps_per_unit, strict=True)):
-        # Half a step plus rounding slack: units are derived from steps or steps rounded from
-        # units, and either way they must describe the same position.
-        if abs(u * k - s) > 0.5 + 1e-9 * max(1.0, abs(s)):
-            raise TeachError(f"{field} axis {a}: units {u!r} is {u * k!r} steps at {k} "
-                             f"steps/unit, which does not round to steps {s!r}")
-    return point
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL) STRICT;
@@ -202,109 +105,6 @@ CREATE TABLE IF NOT EXISTS point (
     FOREIGN KEY (program_id, revision) REFERENCES revision(program_id, revision)
 ) STRICT;
 """
-
-
-def _digest(*fields: object) -> str:
-    # allow_nan=False: validated data never holds NaN, and the encoding must be canonical JSON.
-    text = json.dumps(list(fields), separators=(",", ":"), ensure_ascii=True, allow_nan=False)
-    return hashlib.sha256(text.encode("ascii")).hexdigest()
-
-
-def point_checksum(program_id: int, revision: int, index: int, kind: str, label: str,
-                   steps: Sequence[int], units: Sequence[float]) -> str:
-    """SHA-256 (hex) of the canonical encoding of one point row.
-
-    The encoding is the compact JSON array ``["point", program_id, revision, index, kind, label,
-    steps, units]`` (floats in Python's shortest round-trip form), so a row moved to another
-    program, revision or index fails its check as surely as a changed value.
-    """
-    return _digest("point", program_id, revision, index, kind, label, list(steps),
-                   [float(u) for u in units])
-
-
-def _program_checksum(program_id: int, name: str, axes_json: str, created_s: float) -> str:
-    return _digest("program", program_id, name, axes_json, created_s)
-
-
-def _revision_checksum(program_id: int, revision: int, created_s: float, note: str,
-                       n_points: int) -> str:
-    return _digest("revision", program_id, revision, created_s, note, n_points)
-
-
-@dataclass(frozen=True)
-class StoredPoint(TeachPoint):
-    """A point as read back: the taught values plus where they live.
-
-    Attributes
-    ----------
-    point_id : int
-        Row id, unique in the database (each revision has its own rows).
-    index : int
-        Position in the program, 0-based.
-    """
-
-    point_id: int = 0
-    index: int = 0
-
-
-@dataclass(frozen=True)
-class Program:
-    """One revision of a program, verified on read.
-
-    Attributes
-    ----------
-    program_id, name : int, str
-    revision : int
-        1-based; the highest is the current one.
-    axis_names : tuple[str, ...]
-    steps_per_unit : tuple[float, ...]
-        Motor steps per job unit, per axis [steps / unit].
-    created_s, revised_s : float
-        Program creation and this revision's commit time [s since the Unix epoch].
-    note : str
-        What this revision changed.
-    points : tuple[StoredPoint, ...]
-    """
-
-    program_id: int
-    name: str
-    revision: int
-    axis_names: tuple[str, ...]
-    steps_per_unit: tuple[float, ...]
-    created_s: float
-    revised_s: float
-    note: str
-    points: tuple[StoredPoint, ...]
-
-    def teach_points(self) -> list[TeachPoint]:
-        """The points without their storage identity, for building the next revision."""
-        return [TeachPoint(p.steps, p.units, p.kind, p.label) for p in self.points]
-
-
-@dataclass(frozen=True)
-class ProgramInfo:
-    """Summary of a stored program: name, id, current revision and its point count."""
-
-    program_id: int
-    name: str
-    revision: int
-    n_points: int
-    created_s: float
-
-
-@dataclass(frozen=True)
-class RevisionInfo:
-    """One entry of a program's history: revision number, commit time [s], note, point count."""
-
-    revision: int
-    created_s: float
-    note: str
-    n_points: int
-
-
-class TeachCorruption(TeachError):
-    """A stored row failed its checksum or structure check (edited or corrupted database)."""
-
 
 class TeachStore:
     """Teach programs in one SQLite file.
@@ -396,7 +196,7 @@ class TeachStore:
             "SELECT revision, created_s, note, n_points, checksum FROM revision "
             "WHERE program_id = ? ORDER BY revision", (pid,)).fetchall()
         for rev, created, note, n, checksum in rows:
-            if checksum != _revision_checksum(pid, rev, created, note, n):
+            if checksum != revision_checksum(pid, rev, created, note, n):
                 raise TeachCorruption(f"Program {name!r} revision {rev}: revision row checksum "
                                       f"mismatch (row edited or corrupted)")
         return [RevisionInfo(rev, created, note, n) for rev, created, note, n, _ in rows]
@@ -429,7 +229,7 @@ class TeachStore:
             raise TeachError(f"Revision of program {name!r} must be in 1..{last}, "
                              f"not {revision!r}")
         rcreated, note, n_points, rsum = rrow
-        if rsum != _revision_checksum(pid, revision, rcreated, note, n_points):
+        if rsum != revision_checksum(pid, revision, rcreated, note, n_points):
             raise TeachCorruption(f"Program {name!r} revision {revision}: revision row checksum "
                                   f"mismatch (row edited or corrupted)")
         rows = self._db.execute(
@@ -451,7 +251,7 @@ class TeachStore:
             known = [r[0] for r in self._db.execute("SELECT name FROM program ORDER BY name")]
             raise TeachError(f"Program {name!r} is not in the store; stored programs: {known}")
         pid, axes_json, created, checksum = row
-        if checksum != _program_checksum(pid, name, axes_json, created):
+        if checksum != program_checksum(pid, name, axes_json, created):
             raise TeachCorruption(f"Program {name!r}: program row checksum mismatch "
                                   f"(row edited or corrupted)")
         axes = json.loads(axes_json)
@@ -506,7 +306,7 @@ class TeachStore:
         check_name(name)
         names, spu = check_axes(axis_names, steps_per_unit)
         pts = [check_point_for_axes(p, spu, f"points[{i}]") for i, p in enumerate(points)]
-        _check_note(note)
+        check_note(note)
         with self._txn():
             if self._db.execute("SELECT 1 FROM program WHERE name = ?", (name,)).fetchone():
                 raise TeachError(f"Program name {name!r} is already taken; choose another name")
@@ -526,7 +326,7 @@ class TeachStore:
                      note: str = "insert") -> Program:
         """New revision with ``point`` inserted before ``index`` (0..n; n appends)."""
         def change(old: list[TeachPoint]) -> list[TeachPoint]:
-            _check_index(index, len(old) + 1, "Insert index")
+            check_index(index, len(old) + 1, "Insert index")
             return [*old[:index], point, *old[index:]]
         return self._revise(name, change, note)
 
@@ -534,14 +334,14 @@ class TeachStore:
                       note: str = "edit") -> Program:
         """New revision with point ``index`` replaced (edit or re-teach)."""
         def change(old: list[TeachPoint]) -> list[TeachPoint]:
-            _check_index(index, len(old), "Point index")
+            check_index(index, len(old), "Point index")
             return [*old[:index], point, *old[index + 1:]]
         return self._revise(name, change, note)
 
     def delete_point(self, name: str, index: int, note: str = "delete") -> Program:
         """New revision without point ``index``."""
         def change(old: list[TeachPoint]) -> list[TeachPoint]:
-            _check_index(index, len(old), "Point index")
+            check_index(index, len(old), "Point index")
             return [*old[:index], *old[index + 1:]]
         return self._revise(name, change, note)
 
@@ -549,8 +349,8 @@ class TeachStore:
                    note: str = "reorder") -> Program:
         """New revision with point ``from_index`` moved so that it ends up at ``to_index``."""
         def change(old: list[TeachPoint]) -> list[TeachPoint]:
-            _check_index(from_index, len(old), "Source index")
-            _check_index(to_index, len(old), "Destination index")
+            check_index(from_index, len(old), "Source index")
+            check_index(to_index, len(old), "Destination index")
             new = list(old)
             new.insert(to_index, new.pop(from_index))
             return new
@@ -558,7 +358,7 @@ class TeachStore:
 
     def _revise(self, name: str, change: Callable[[list[TeachPoint]], list[TeachPoint]],
                 note: str) -> Program:
-        _check_note(note)
+        check_note(note)
         with self._txn():
             # Read inside the write transaction: the copy is built from the verified latest
             # revision, never from a stale one another writer has superseded.
@@ -578,7 +378,7 @@ class TeachStore:
         pid = cur.lastrowid
         assert pid is not None
         self._db.execute("UPDATE program SET checksum = ? WHERE id = ?",
-                         (_program_checksum(pid, name, axes_json, created_s), pid))
+                         (program_checksum(pid, name, axes_json, created_s), pid))
         return pid
 
     def _insert_revision(self, pid: int, revision: int, created_s: float, note: str,
@@ -586,7 +386,7 @@ class TeachStore:
         self._db.execute(
             "INSERT INTO revision VALUES (?, ?, ?, ?, ?, ?)",
             (pid, revision, created_s, note, len(points),
-             _revision_checksum(pid, revision, created_s, note, len(points))))
+             revision_checksum(pid, revision, created_s, note, len(points))))
         self._db.executemany(
             "INSERT INTO point (program_id, revision, idx, kind, label, steps, units, checksum) "
             "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
@@ -598,11 +398,11 @@ class TeachStore:
     # -- export / import ---------------------------------------------------------------------
     def export_json(self, names: Sequence[str] | None = None) -> str:
         """JSON document of the named programs (all by default) with their whole history."""
-        return _export_document(self, names)
+        return export_document(self, names)
 
     def import_json(self, text: str) -> list[str]:
         """Import a document from :meth:`export_json`; all or nothing. Returns program names."""
-        programs = _parse_document(text)
+        programs = parse_document(text)
         with self._txn():
             for prog in programs:
                 if self._db.execute("SELECT 1 FROM program WHERE name = ?",
@@ -615,142 +415,3 @@ class TeachStore:
                 for rev in prog.revisions:
                     self._insert_revision(pid, rev.revision, rev.created_s, rev.note, rev.points)
         return [p.name for p in programs]
-
-
-def _check_index(index: object, n: int, what: str) -> None:
-    if type(index) is not int or not 0 <= index < n:
-        allowed = f"0..{n - 1}" if n else "none (the program is empty)"
-        raise TeachError(f"{what} must be an integer in {allowed}, not {index!r}")
-
-
-def _check_note(note: object) -> None:
-    if not isinstance(note, str) or len(note) > 1000:
-        raise TeachError(f"Note must be a string of at most 1000 characters, not {note!r}")
-
-
-# -- JSON exchange ------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class _ImportRevision:
-    revision: int
-    created_s: float
-    note: str
-    points: tuple[TeachPoint, ...]
-
-
-@dataclass(frozen=True)
-class _ImportProgram:
-    name: str
-    axis_names: tuple[str, ...]
-    steps_per_unit: tuple[float, ...]
-    created_s: float
-    revisions: tuple[_ImportRevision, ...]
-
-
-def _export_document(store: TeachStore, names: Sequence[str] | None) -> str:
-    chosen = [p.name for p in store.programs()] if names is None else list(names)
-    programs = []
-    for name in chosen:
-        history = store.revisions(name)
-        first = store.load(name, history[0].revision)
-        revisions = []
-        for info in history:
-            prog = store.load(name, info.revision)
-            revisions.append({
-                "revision": prog.revision, "created_s": prog.revised_s, "note": prog.note,
-                "points": [{"kind": p.kind, "label": p.label, "steps": list(p.steps),
-                            "units": list(p.units)} for p in prog.points]})
-        programs.append({
-            "name": name, "created_s": first.created_s,
-            "axes": [{"name": a, "steps_per_unit": k}
-                     for a, k in zip(first.axis_names, first.steps_per_unit, strict=True)],
-            "revisions": revisions})
-    doc = {"format": _FORMAT, "schema_version": EXPORT_SCHEMA_VERSION, "programs": programs}
-    return json.dumps(doc, indent=1, allow_nan=False)
-
-
-_FORMAT = "packmotion-teach"
-
-
-def _fields(obj: object, where: str, keys: set[str]) -> dict:
-    if not isinstance(obj, dict) or set(obj) != keys:
-        got = sorted(obj) if isinstance(obj, dict) else type(obj).__name__
-        raise TeachError(f"{where} must be an object with exactly the fields {sorted(keys)}, "
-                         f"not {got!r}")
-    return obj
-
-
-def _time(value: object, where: str) -> float:
-    if type(value) not in (int, float) or not math.isfinite(value) or value < 0:
-        raise TeachError(f"{where} must be a finite non-negative time [s], not {value!r}")
-    return float(value)
-
-
-def _parse_document(text: str) -> list[_ImportProgram]:
-    """Validate an export document completely; raise TeachError at the first problem."""
-    if not isinstance(text, str):
-        raise TeachError(f"Import document must be a JSON string, not {type(text).__name__}")
-    try:
-        # parse_constant rejects NaN / Infinity, which Python's json accepts by default.
-        doc = json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as exc:
-        raise TeachError(f"Import document is not valid JSON: {exc}") from None
-    doc = _fields(doc, "Import document", {"format", "schema_version", "programs"})
-    if doc["format"] != _FORMAT:
-        raise TeachError(f"format must be {_FORMAT!r}, not {doc['format']!r}")
-    if type(doc["schema_version"]) is not int or doc["schema_version"] != EXPORT_SCHEMA_VERSION:
-        raise TeachError(f"schema_version must be {EXPORT_SCHEMA_VERSION}, "
-                         f"not {doc['schema_version']!r}")
-    if not isinstance(doc["programs"], list):
-        raise TeachError(f"programs must be a list, not {doc['programs']!r}")
-    out: list[_ImportProgram] = []
-    for i, prog in enumerate(doc["programs"]):
-        where = f"programs[{i}]"
-        prog = _fields(prog, where, {"name", "created_s", "axes", "revisions"})
-        try:
-            name = check_name(prog["name"])
-        except TeachError as exc:
-            raise TeachError(f"{where}.name: {exc}") from None
-        if any(p.name == name for p in out):
-            raise TeachError(f"{where}.name {name!r} appears twice in the document")
-        if not isinstance(prog["axes"], list):
-            raise TeachError(f"{where}.axes must be a list, not {prog['axes']!r}")
-        axes = [_fields(a, f"{where}.axes[{k}]", {"name", "steps_per_unit"})
-                for k, a in enumerate(prog["axes"])]
-        try:
-            names, spu = check_axes([a["name"] for a in axes], [a["steps_per_unit"] for a in axes])
-        except TeachError as exc:
-            raise TeachError(f"{where}.axes: {exc}") from None
-        revs = prog["revisions"]
-        if not isinstance(revs, list) or not revs:
-            raise TeachError(f"{where}.revisions must be a non-empty list, not {revs!r}")
-        parsed = []
-        for r, rev in enumerate(revs):
-            rw = f"{where}.revisions[{r}]"
-            rev = _fields(rev, rw, {"revision", "created_s", "note", "points"})
-            if type(rev["revision"]) is not int or rev["revision"] != r + 1:
-                raise TeachError(f"{rw}.revision must be {r + 1} (revisions are numbered "
-                                 f"1, 2, ... in order), not {rev['revision']!r}")
-            try:
-                _check_note(rev["note"])
-            except TeachError as exc:
-                raise TeachError(f"{rw}.note: {exc}") from None
-            if not isinstance(rev["points"], list):
-                raise TeachError(f"{rw}.points must be a list, not {rev['points']!r}")
-            pts = []
-            for k, pt in enumerate(rev["points"]):
-                pw = f"{rw}.points[{k}]"
-                pt = _fields(pt, pw, {"kind", "label", "steps", "units"})
-                try:
-                    point = TeachPoint(pt["steps"], pt["units"], pt["kind"], pt["label"])
-                except TeachError as exc:
-                    raise TeachError(f"{pw}: {exc}") from None
-                pts.append(check_point_for_axes(point, spu, pw))
-            parsed.append(_ImportRevision(r + 1, _time(rev["created_s"], f"{rw}.created_s"),
-                                          rev["note"], tuple(pts)))
-        out.append(_ImportProgram(name, names, spu, _time(prog["created_s"], f"{where}.created_s"),
-                                  tuple(parsed)))
-    return out
-
-
-def _reject_constant(name: str) -> None:
-    raise TeachError(f"Import document holds {name}; only finite numbers are allowed")
