@@ -67,7 +67,11 @@ def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
     for topic in ("faults", "values", "fuzz", "link"):
         fig.update(run_reliability(topic, counts, seed=2 if long else 1))
     host = _host_tests()
-    k9 = _kill9(1000 if long else 50, out_dir / "kill9")
+    try:
+        k9 = _kill9(1000 if long else 50, out_dir / "kill9")
+    except Exception as exc:  # report it in the table and the JSON, then fail the bench
+        k9 = {"kills": 0, "acknowledged": 0, "lost": 0, "violations": 1,
+              "unsafe_control_violations": 0, "error": f"{type(exc).__name__}: {exc}"[:300]}
     pulses = sum(v.get("pulses_checked", 0) for v in fig.values())
     rows = [
         ("1 watchdog", fig["watchdog"], "enables off at period + " +
@@ -114,4 +118,6 @@ def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
             "table": [{"item": n, **{k: f[k] for k in ("scenarios", "faults", "violations")},
                        "note": note} for n, f, note in rows]}
     write_json("reliability", data, out_dir)
+    if "error" in k9:
+        raise RuntimeError(f"kill -9 campaign did not run: {k9['error']}")
     return data
