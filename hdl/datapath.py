@@ -313,62 +313,64 @@ class MotionDatapath(wiring.Component):
             m.d.comb += ramp_clear.eq(1)
             m.d.sync += [state.eq(State.IDLE), seq.eq(0)] + [t.eq(0) for t in target]
         with m.Else():
-            with m.Switch(state):
-                with m.Case(State.IDLE):
-                    with m.If(self.start & ~stop_any):
-                        m.d.sync += state.eq(State.ARMED)
-                    with m.Elif(self.jog_start.any() & ~stop_any):
-                        with m.If((self.jog_start & ~bad_jog).any()):
-                            m.d.sync += state.eq(State.JOG)
-                            m.d.comb += ramp_clear.eq(1)
-                with m.Case(State.ARMED):
-                    with m.If(stop_any):
-                        m.d.sync += state.eq(State.IDLE)
-                        m.d.comb += fifo.flush.eq(1)
-                    with m.Elif(tick & fifo.rec_valid):
-                        with m.If(bad_load.any()):
+            # An If/Elif chain rather than a Switch: Yosys writes one Verilog process per
+            # assigned signal, and a Switch whose Cases assign different signals becomes an
+            # incomplete case statement in each (Verilator CASEINCOMPLETE).
+            with m.If(state == State.IDLE):
+                with m.If(self.start & ~stop_any):
+                    m.d.sync += state.eq(State.ARMED)
+                with m.Elif(self.jog_start.any() & ~stop_any):
+                    with m.If((self.jog_start & ~bad_jog).any()):
+                        m.d.sync += state.eq(State.JOG)
+                        m.d.comb += ramp_clear.eq(1)
+            with m.Elif(state == State.ARMED):
+                with m.If(stop_any):
+                    m.d.sync += state.eq(State.IDLE)
+                    m.d.comb += fifo.flush.eq(1)
+                with m.Elif(tick & fifo.rec_valid):
+                    with m.If(bad_load.any()):
+                        m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
+                        enter_stop()
+                    with m.Else():
+                        load_all()
+                        m.d.sync += state.eq(State.RUN)
+            with m.Elif(state == State.RUN):
+                with m.If(tick):
+                    with m.If(remaining != 1):
+                        with m.If(bad_adv.any()):
                             m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
                             enter_stop()
                         with m.Else():
-                            load_all()
-                            m.d.sync += state.eq(State.RUN)
-                with m.Case(State.RUN):
-                    with m.If(tick):
-                        with m.If(remaining != 1):
-                            with m.If(bad_adv.any()):
+                            m.d.comb += [ip[i].advance.eq(1) for i in range(n)]
+                            m.d.sync += remaining.eq(remaining - 1)
+                    with m.Else():
+                        m.d.sync += self.records_done.eq(self.records_done + 1)
+                        with m.If(fifo.rec_valid):
+                            with m.If(bad_load.any()):
                                 m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
                                 enter_stop()
                             with m.Else():
-                                m.d.comb += [ip[i].advance.eq(1) for i in range(n)]
-                                m.d.sync += remaining.eq(remaining - 1)
+                                load_all()
+                        with m.Elif(last):
+                            m.d.comb += [ip[i].set_vel.eq(1) for i in range(n)]
+                            m.d.comb += ramp_clear.eq(1)
+                            # vel_in = ramp output; force 0 through a zero target below
+                            m.d.sync += state.eq(State.IDLE)
                         with m.Else():
-                            m.d.sync += self.records_done.eq(self.records_done + 1)
-                            with m.If(fifo.rec_valid):
-                                with m.If(bad_load.any()):
-                                    m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
-                                    enter_stop()
-                                with m.Else():
-                                    load_all()
-                            with m.Elif(last):
-                                m.d.comb += [ip[i].set_vel.eq(1) for i in range(n)]
-                                m.d.comb += ramp_clear.eq(1)
-                                # vel_in = ramp output; force 0 through a zero target below
-                                m.d.sync += state.eq(State.IDLE)
-                            with m.Else():
-                                m.d.comb += set_flags[FLAG_UNDERRUN].eq(1)
-                                enter_stop()
-                    with m.If(stop_any):
-                        enter_stop()
-                with m.Case(State.JOG):
-                    with m.If(last_axis & ~rp.out_stop & zero_so_far & targets_zero
-                              & ~self.jog_start.any()):
-                        m.d.sync += state.eq(State.IDLE)
-                    with m.If(stop_any):
-                        enter_stop()
-                with m.Case(State.STOP):
-                    with m.If(last_axis & rp.out_stop & zero_so_far):
-                        m.d.sync += state.eq(State.IDLE)
-                        m.d.comb += fifo.flush.eq(1)
+                            m.d.comb += set_flags[FLAG_UNDERRUN].eq(1)
+                            enter_stop()
+                with m.If(stop_any):
+                    enter_stop()
+            with m.Elif(state == State.JOG):
+                with m.If(last_axis & ~rp.out_stop & zero_so_far & targets_zero
+                          & ~self.jog_start.any()):
+                    m.d.sync += state.eq(State.IDLE)
+                with m.If(stop_any):
+                    enter_stop()
+            with m.Elif(state == State.STOP):
+                with m.If(last_axis & rp.out_stop & zero_so_far):
+                    m.d.sync += state.eq(State.IDLE)
+                    m.d.comb += fifo.flush.eq(1)
 
             # jog targets (Idle or Jog only, not while a stop is requested)
             with m.If(((state == State.IDLE) & ~self.start) | (state == State.JOG)):

@@ -169,10 +169,11 @@ class SegmentFifo(wiring.Component):
         with m.Elif(~shadow_valid & ~cap_en & (count != 0)):
             m.d.sync += [pf_active.eq(1), pf_cnt.eq(0)]
         with m.If(cap_en):
-            with m.Switch(cap_idx):
-                for i in range(W):
-                    with m.Case(i):
-                        m.d.sync += shadow[i].eq(rp.data)
+            # One If per word rather than a Switch: Yosys writes one process per shadow word,
+            # and a Switch would be an incomplete case statement in each (CASEINCOMPLETE).
+            for i in range(W):
+                with m.If(cap_idx == i):
+                    m.d.sync += shadow[i].eq(rp.data)
             with m.If(cap_idx == W - 1):
                 m.d.comb += pop.eq(1)
                 m.d.sync += [shadow_valid.eq(1), rbase.eq(_wrap_add(rbase, W, total))]
