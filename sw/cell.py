@@ -4,8 +4,9 @@
 implements :class:`sw.supervisor.CellIO`, both over :class:`sw.driver.MotionDriver`, so teach
 mode and the work cycle run unchanged against the golden model, the RTL under cocotb or real
 fabric. Every wait polls registers with ``bus.sleep`` (host time; simulated time on a simulated
-fabric): the host never needs to wake every clock. :class:`PointMovePlanner` is a ready-made
-``move_planner`` (named points → a rest-to-rest planned, tick-aligned, quantised move).
+fabric): the host never needs to wake every clock. :class:`sw.cell_moves.PointMovePlanner` is a
+ready-made ``move_planner`` (named points → a rest-to-rest planned, tick-aligned, quantised
+move); it stays importable from here.
 
 Register use
 ------------
@@ -24,8 +25,6 @@ import math
 from collections.abc import Awaitable, Callable, Mapping, Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
 from sw.driver import DriverError, MotionDriver
 from sw.supervisor import Fault, FaultCause, StopMode
 
@@ -35,7 +34,6 @@ __all__ = [
     "DriverJogAxes",
     "MovePlanner",
     "PlannedMove",
-    "PointMovePlanner",
     "map_faults",
 ]
 
@@ -354,55 +352,12 @@ class DriverCell:
         await d.abort()  # at rest: drops a half-written record left by a cancelled stream
 
 
-class PointMovePlanner:
-    """A ``move_planner``: rest-to-rest moves to named points, planned and quantised.
+def __getattr__(name: str) -> object:
+    # PointMovePlanner moved to sw.cell_moves, which imports CellError and PlannedMove from here:
+    # resolving it on first use (PEP 562) keeps ``from sw.cell import PointMovePlanner`` working
+    # without an import cycle.
+    if name == "PointMovePlanner":
+        from sw.cell_moves import PointMovePlanner
 
-    Parameters
-    ----------
-    points : mapping str -> sequence of float
-        Point name → position per axis [axis unit].
-    vmax, amax, jmax : sequence of float
-        Per-axis limits [unit/s], [unit/s²], [unit/s³].
-    steps_per_unit : sequence of float
-        Motor steps per axis unit.
-    tick_hz : float
-        The core's interpolator tick rate [Hz] (``driver.info.tick_hz``).
-    method : str
-        Duration planner (:data:`sw.plan.PLANNERS`), ``optimal`` by default.
-    """
-
-    def __init__(self, points: Mapping[str, Sequence[float]], vmax: Sequence[float],
-                 amax: Sequence[float], jmax: Sequence[float], steps_per_unit: Sequence[float],
-                 tick_hz: float, method: str = "optimal") -> None:
-        self._spu = np.asarray(steps_per_unit, dtype=float)
-        n = self._spu.shape[0]
-        self._points = {}
-        for name, pos in points.items():
-            p = np.asarray(pos, dtype=float)
-            if p.shape != (n,) or not np.all(np.isfinite(p)):
-                raise CellError(f"Point {name!r} must be {n} finite numbers, not {pos!r}")
-            self._points[name] = p
-        self._lim = tuple(np.asarray(v, dtype=float) for v in (vmax, amax, jmax))
-        self._tick_hz = _positive("Tick rate [Hz]", tick_hz)
-        self._method = method
-
-    def __call__(self, point_name: str, start_steps: tuple[int, ...]) -> PlannedMove:
-        from sw.formats import record_words
-        from sw.plan.problem import PlanProblem
-        from sw.plan.run import plan_problem
-        from sw.segments import pack, quantise, records_positions
-
-        if point_name not in self._points:
-            raise CellError(f"Unknown point {point_name!r}; known: {', '.join(self._points)}")
-        start = np.asarray(start_steps, dtype=float) / self._spu
-        target = self._points[point_name]
-        rw = record_words(len(self._spu))
-        # Within half a step on every axis the counters already are where a move would end.
-        if np.all(np.abs(np.asarray(start_steps) - target * self._spu) <= 0.5):
-            return PlannedMove((), rw, tuple(start_steps), 0.0)
-        problem = PlanProblem(np.stack([start, target]), *self._lim)
-        res = plan_problem(problem, self._method, kinds=("stop", "stop"), show_progress=False,
-                           tick_hz=self._tick_hz)
-        records = quantise(res.trajectory, self._spu, self._tick_hz)
-        end = tuple(int(v) for v in records_positions(records)[-1])
-        return PlannedMove(tuple(pack(records)), rw, end, float(res.total_s))
+        return PointMovePlanner
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
