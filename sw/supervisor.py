@@ -13,11 +13,12 @@
                           (motion stopped as configured, logged with time and cause)
 
 Every transition is one entry of :data:`TRANSITIONS`; each :class:`State`'s value says what it
-waits for. The machine drives the cell only through :class:`CellIO`, so a fake drives the tests
-and the integrator binds the real driver. After a fault the operator must ``reset`` (refused
-while any fault is still active); the machine then waits in ``Idle`` and moves again only when
-the operator calls ``start``, which first goes ``Home``. A box counts as placed once its
-``OpenGripper`` completes; a cycle interrupted earlier is repeated after the restart.
+waits for (both in :mod:`sw.supervisor_states`, re-exported here). The machine drives the cell
+only through :class:`CellIO`, so a fake drives the tests and the integrator binds the real
+driver. After a fault the operator must ``reset`` (refused while any fault is still active); the
+machine then waits in ``Idle`` and moves again only when the operator calls ``start``, which
+first goes ``Home``. A box counts as placed once its ``OpenGripper`` completes; a cycle
+interrupted earlier is repeated after the restart.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from types import MappingProxyType
 from typing import Protocol, runtime_checkable
 
 from sw.bus import BusError
+from sw.supervisor_states import TRANSITIONS, Event, State
 
 __all__ = [
     "DEFAULT_STOP_MODES",
@@ -48,63 +50,6 @@ __all__ = [
     "Supervisor",
     "SupervisorError",
 ]
-
-
-class State(Enum):
-    """Supervisor states; the value is what the state waits for."""
-
-    Idle = "the operator's start"
-    Home = "the move to the safe home point"
-    WaitMaterial = "the material sensor (or a cycle stop request)"
-    LowerZ = "z down to the pick point"
-    CloseGripper = "the gripper to report closed"
-    Lift = "z up to the lift point above the pick station"
-    Move = "the planned move to above the place point"
-    Lower = "z down to the place point"
-    OpenGripper = "the gripper to report open"
-    Return = "the retreat above the place point and the move back above the pick station"
-    Fault = "the operator's reset, refused while a fault is active"
-
-
-class Event(Enum):
-    """What ends a state's wait."""
-
-    START = "operator start"
-    HOMED = "at home"
-    MATERIAL = "material detected"
-    CYCLE_STOP = "cycle stop requested"
-    DONE = "no more boxes"
-    AT_PICK = "at pick point"
-    CLOSED = "gripper closed"
-    LIFTED = "lifted"
-    ABOVE_PLACE = "above place point"
-    AT_PLACE = "at place point"
-    OPENED = "gripper open"
-    RETURNED = "back above pick"
-    FAULT = "fault"
-    RESET = "operator reset"
-
-
-_S, _E = State, Event
-TRANSITIONS: Mapping[tuple[State, Event], State] = MappingProxyType({
-    (_S.Idle, _E.START): _S.Home,
-    (_S.Home, _E.HOMED): _S.WaitMaterial,
-    (_S.WaitMaterial, _E.MATERIAL): _S.LowerZ,
-    (_S.WaitMaterial, _E.CYCLE_STOP): _S.Idle,
-    (_S.WaitMaterial, _E.DONE): _S.Idle,
-    (_S.LowerZ, _E.AT_PICK): _S.CloseGripper,
-    (_S.CloseGripper, _E.CLOSED): _S.Lift,
-    (_S.Lift, _E.LIFTED): _S.Move,
-    (_S.Move, _E.ABOVE_PLACE): _S.Lower,
-    (_S.Lower, _E.AT_PLACE): _S.OpenGripper,
-    (_S.OpenGripper, _E.OPENED): _S.Return,
-    (_S.Return, _E.RETURNED): _S.WaitMaterial,
-    (_S.Fault, _E.RESET): _S.Idle,
-    # A fault ends the wait of every state but Fault itself (there, reset is refused while any
-    # fault is active).
-    **{(s, _E.FAULT): _S.Fault for s in State if s is not _S.Fault},
-})
-"""The whole transition table: (state, event) -> next state."""
 
 
 class FaultCause(Enum):
