@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from bench import OUT_DIR, write_json
+from sim.analysis import StepLog, compare_logs
 from sim.commands import DEFAULT_JOB
 from sim.commands.run import execute_job
 from sim.fabric import COSIM, HARDWARE
@@ -28,15 +29,22 @@ from sw.job import load_job
 __all__ = ["run"]
 
 
+def run_paper_case(job: Any, fabric: str, work: Path) -> tuple[dict[str, Any], StepLog]:
+    """The paper's job (points stored, not taught) on ``fabric``: summary and pin step log."""
+    summary, _, _, log = execute_job(job, fabric, COSIM, work, teach=False, method="optimal",
+                                     seed=1, poll_s=0.05)
+    return summary, log
+
+
 def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
     job = load_job(DEFAULT_JOB)
     rows = []
+    logs = {}
     for fabric in ("model", "icarus", "verilator"):
         work = out_dir / f"core_{fabric}"
         if work.exists():
             shutil.rmtree(work)
-        summary, _, _ = execute_job(job, fabric, COSIM, work, teach=False, method="optimal",
-                                    seed=1, poll_s=0.05)
+        summary, logs[fabric] = run_paper_case(job, fabric, work)
         rows.append({
             "fabric": fabric, "clk_hz": COSIM.clk_hz, "tick_log2": COSIM.tick_log2,
             "simulated_cycles": summary["simulated_cycles"], "wall_s": summary["wall_s"],
@@ -47,6 +55,7 @@ def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
             "max_waypoint_error_steps": summary["max_waypoint_error_steps"],
             "max_abs_error_steps": summary["max_abs_error_steps"],
             "faults": summary["faults"],
+            "vs_model": None if fabric == "model" else compare_logs(logs[fabric], logs["model"]),
         })
     figures = {
         "hardware_clk_hz": HARDWARE.clk_hz, "hardware_tick_log2": HARDWARE.tick_log2,
@@ -62,11 +71,13 @@ def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
         synth[d["target"]] = {k: d[k] for k in ("luts", "ffs", "brams", "dsps", "logic_cells",
                                                  "fits", "fmax_mhz", "fmax_target_mhz")}
     print(f"{'fabric':<10} {'cycles':>10} {'wall s':>8} {'cycles/s':>10} {'waypoint err':>13} "
-          f"{'max|err| steps':>15}")
+          f"{'max|err| steps':>15} {'edges vs model (mismatches)':>28}")
     for r in rows:
+        cmp = r["vs_model"]
+        vs = "-" if cmp is None else f"{cmp['edges_compared']} ({cmp['mismatches']})"
         print(f"{r['fabric']:<10} {r['simulated_cycles']:>10} {r['wall_s']:>8.1f} "
               f"{r['cycles_per_s']:>10} {r['max_waypoint_error_steps']:>13} "
-              f"{r['max_abs_error_steps']:>15.3f}")
+              f"{r['max_abs_error_steps']:>15.3f} {vs:>28}")
     print(f"velocity resolution at 50 MHz / tick 2^10: {figures['velocity_resolution_hz']:.4f} Hz;"
           f" step rate limit {figures['max_step_rate_hz_min_timing'] / 1e6:.1f} MHz (1+1 cycles), "
           f"{figures['max_step_rate_hz_default_timing'] / 1e6:.2f} MHz (10+10)")

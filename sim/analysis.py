@@ -13,7 +13,7 @@ import numpy as np
 
 from sw.trajectory import PiecewiseCubic
 
-__all__ = ["AxisExecution", "ExecutionReport", "StepLog", "analyse", "counts_at"]
+__all__ = ["AxisExecution", "ExecutionReport", "StepLog", "analyse", "compare_logs", "counts_at"]
 
 
 @dataclass
@@ -49,6 +49,21 @@ class StepLog:
 
     def n_steps(self, axis: int) -> int:
         return int(self.edges[axis].size)
+
+
+def compare_logs(a: StepLog, b: StepLog) -> dict[str, int]:
+    """Edge-by-edge comparison of two step logs: same cycle and direction for every step.
+
+    Returns the number of edges compared and of mismatches (an edge present in one log only, at
+    another cycle, or with another direction, counts once per axis position).
+    """
+    compared = mismatches = 0
+    for ea, da, eb, db in zip(a.edges, a.dirs, b.edges, b.dirs, strict=True):
+        n = min(ea.size, eb.size)
+        compared += max(ea.size, eb.size)
+        mismatches += int(np.count_nonzero((ea[:n] != eb[:n]) | (da[:n] != db[:n])))
+        mismatches += abs(int(ea.size) - int(eb.size))
+    return {"edges_compared": compared, "mismatches": mismatches}
 
 
 def counts_at(log: StepLog, axis: int, cycles: np.ndarray) -> np.ndarray:

@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
     fabric = fabric_from(args)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    summary, plan, rep = execute_job(job, args.fabric, fabric, out / "run",
+    summary, plan, rep, _ = execute_job(job, args.fabric, fabric, out / "run",
                                      teach=not args.no_teach, method=args.method,
                                      seed=args.seed, poll_s=args.poll_s)
     spu = plan.steps_per_unit

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.analysis import ExecutionReport, analyse
+from sim.analysis import ExecutionReport, StepLog, analyse
 from sim.backends import FABRICS, run_on
 from sim.commands import DEFAULT_JOB, CommandError
 from sim.fabric import COSIM, FabricConfig
@@ -75,8 +75,11 @@ def fabric_from(args: argparse.Namespace) -> FabricConfig:
 
 def execute_job(job: Job, fabric_name: str, fabric: FabricConfig, out: Path, *, teach: bool,
                 method: str, seed: int, poll_s: float
-                ) -> tuple[dict[str, Any], PlaybackPlan, ExecutionReport]:
-    """Run on the fabric, re-derive the (deterministic) plan from the taught points, analyse."""
+                ) -> tuple[dict[str, Any], PlaybackPlan, ExecutionReport, StepLog]:
+    """Run on the fabric, re-derive the (deterministic) plan from the taught points, analyse.
+
+    Returns the summary (also written to ``out/summary.json``), the plan, the analysis and the
+    pins' step log."""
     estimate = prepare(job, np.rint(job.program.waypoints * np.array(
         [a.steps_per_unit for a in job.axes])).astype(np.int64), fabric.tick_hz)
     expected_s = estimate.result.total_s * (2.2 if teach else 1.4)
@@ -105,7 +108,7 @@ def execute_job(job: Job, fabric_name: str, fabric: FabricConfig, out: Path, *, 
         "velocity_window_s": rep.window_s,
     })
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary, plan, rep
+    return summary, plan, rep, log
 
 
 def print_table(summary: dict[str, Any]) -> None:
@@ -138,7 +141,7 @@ def verdict(summary: dict[str, Any]) -> int:
 def run(args: argparse.Namespace) -> int:
     job = load_job(args.job)
     fabric = fabric_from(args)
-    summary, _, _ = execute_job(job, args.fabric, fabric, args.out, teach=not args.no_teach,
+    summary, _, _, _ = execute_job(job, args.fabric, fabric, args.out, teach=not args.no_teach,
                                 method=args.method, seed=args.seed, poll_s=args.poll_s)
     if args.json:
         json.dump(summary, sys.stdout, indent=2)
