@@ -89,7 +89,7 @@ def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
          f"{fig['alarm']['decel_limit_spt2']} steps/tick² limit per tick"),
         ("6 underrun", fig["underrun"], f"speed drop <= {fig['underrun']['decel_bound_ratio']:.2f}"
          f" x the {fig['underrun']['decel_limit_spt2']} limit; stop steps "
-         f"{fig['underrun']['stop_steps']}; reset reaction stops dead: "
+         f"{fig['underrun']['stop_steps']}; at the reset reaction (controlled): "
          f"{fig['underrun_reset_reaction']['stop_steps_axis0']} steps"),
         ("6 overflow", fig["overflow"], f"{fig['overflow']['records_refused']} records refused"),
         ("7 register fuzz", fig["fuzz"], f"{fig['fuzz']['transactions']} transactions, "

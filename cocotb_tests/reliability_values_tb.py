@@ -79,9 +79,8 @@ async def underrun_controlled_stop(dut: Any) -> None:
 
 @cocotb.test()
 async def underrun_with_reset_reaction(dut: Any) -> None:
-    """Item 6 with FAULT_REACTION at its reset value (underrun = immediate): the interlocks'
-    kill overrides the datapath's own controlled stop, the axes stop dead from speed. Recorded
-    as a figure; the test asserts only that it is flagged and that motion ended."""
+    """Item 6 with FAULT_REACTION at its reset value (underrun = controlled stop): the FIFO
+    running dry at speed is flagged and the axis decelerates instead of stopping dead."""
     tb = RelTB(dut)
     await tb.reset()
     await tb.configure(decel_spt2=0.25)
@@ -91,6 +90,7 @@ async def underrun_with_reset_reaction(dut: Any) -> None:
     await tb.cycles((prog.ticks + 16) * TICK)
     assert "underrun" in await tb.faults() and await tb.state() == 0
     extra = abs(await tb.drv.position(0) - prog.end_steps[0])
+    assert extra > 0, "the axis stopped dead at the underrun (0 steps past the last record)"
     tb.assert_no_violations()
     record_figures("underrun_reset_reaction", {"stop_steps_axis0": extra,
                                                "controlled_would_be": 18})

@@ -68,6 +68,9 @@ _FAULTS = (
 )
 
 
+_FAULT_BIT = {name: i for i, (name, _) in enumerate(_FAULTS)}
+
+
 def _flags(names: tuple[tuple[str, str], ...], prefix: str = "", reset: int = 0) -> list[Field]:
     return [
         Field(n, i, 1, reset=(reset >> i) & 1, doc=prefix + d) for i, (n, d) in enumerate(names)
@@ -153,7 +156,10 @@ def _global_block(axes: int) -> list[Register]:
             Field("axis", 8, 4, doc="axis of a limit / alarm fault"),
             Field("side", 12, 1, doc="limit side: 0 = min, 1 = max"),
         ], "First fault since the last clear"),
-        _reg("FAULT_REACTION", 0x020, RW, _flags(_FAULTS, "reaction to: "),
+        # Underrun resets to a controlled stop: the FIFO running dry at speed must not stop the
+        # axes dead (the datapath starts that stop itself; an immediate reaction would cut it).
+        _reg("FAULT_REACTION", 0x020, RW, _flags(_FAULTS, "reaction to: ",
+                                                  reset=1 << _FAULT_BIT["underrun"]),
              "Per fault source: 0 = immediate stop, 1 = controlled stop"),
         _reg("IRQ_ENABLE", 0x024, RW, _flags(tuple(irq)), "Interrupt enable, one bit per source"),
         _reg("IRQ_STATUS", 0x028, R, _flags(tuple(irq)), "Pending interrupt sources"),
