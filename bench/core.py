@@ -64,12 +64,13 @@ def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
         "max_step_rate_hz_default_timing": HARDWARE.max_step_rate_hz,
     }
     synth = {}
-    for p in sorted((out_dir.parent / "synth").glob("*-*.json")):
-        if p.name.endswith((".netlist.json", ".stat.json", ".nextpnr.json")):
+    for p in sorted((out_dir.parent / "synth").glob("*.json")):
+        if "." in p.stem:  # the tools' own files: <target>.netlist.json, .stat.json, ...
             continue
         d = json.loads(p.read_text())
-        synth[d["target"]] = {k: d[k] for k in ("luts", "ffs", "brams", "dsps", "logic_cells",
-                                                 "fits", "fmax_mhz", "fmax_target_mhz")}
+        synth[d["target"]] = {k: d.get(k) for k in (
+            "luts", "ffs", "brams", "dsps", "logic_cells", "fits", "fmax_mhz", "fmax_target_mhz",
+            "params")}
     print(f"{'fabric':<10} {'cycles':>10} {'wall s':>8} {'cycles/s':>10} {'waypoint err':>13} "
           f"{'max|err| steps':>15} {'edges vs model (mismatches)':>28}")
     for r in rows:

@@ -52,13 +52,22 @@ class StepLog:
 
 
 def compare_logs(a: StepLog, b: StepLog) -> dict[str, int]:
-    """Edge-by-edge comparison of two step logs: same cycle and direction for every step.
+    """Edge-by-edge comparison of two runs of the same program, from each run's tick 0 on.
 
-    Returns the number of edges compared and of mismatches (an edge present in one log only, at
-    another cycle, or with another direction, counts once per axis position).
+    Two backends may start the program at different absolute cycles (the host's polling before
+    the start need not take the same cycles on every simulator), so edges are compared relative
+    to each log's ``start_cycle``: the same cycle offset and direction for every step, and the
+    same position on every axis at the start. Returns the number of edges compared and of
+    mismatches (an edge present in one log only counts once).
     """
     compared = mismatches = 0
-    for ea, da, eb, db in zip(a.edges, a.dirs, b.edges, b.dirs, strict=True):
+    for axis in range(a.n_axes):
+        if counts_at(a, axis, [a.start_cycle - 1])[0] != counts_at(b, axis, [b.start_cycle - 1])[0]:
+            mismatches += 1
+        ka = a.edges[axis] >= a.start_cycle
+        kb = b.edges[axis] >= b.start_cycle
+        ea, da = a.edges[axis][ka] - a.start_cycle, a.dirs[axis][ka]
+        eb, db = b.edges[axis][kb] - b.start_cycle, b.dirs[axis][kb]
         n = min(ea.size, eb.size)
         compared += max(ea.size, eb.size)
         mismatches += int(np.count_nonzero((ea[:n] != eb[:n]) | (da[:n] != db[:n])))
