@@ -35,8 +35,11 @@ synth: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m bench
 
+# WAVES=1 works for any cocotb test (FST under build/cocotb/<test>/<sim>/); this target records
+# the short end-to-end core test, whose FST a viewer opens in a second.
 waves: $(STAMP)
-	WAVES=1 $(BIN)/python -m pytest -q cocotb_tests
+	WAVES=1 $(BIN)/python -m pytest -q cocotb_tests/test_core.py
+	@ls build/cocotb/core_*/*/*.fst
 
 regmap: $(STAMP)
 	$(BIN)/python -m sim.gen_regmap
