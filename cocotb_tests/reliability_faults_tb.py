@@ -242,14 +242,14 @@ async def limits_block_one_side_and_wiring(dut: Any) -> None:
                               "bound_cycles": _bound(DEBOUNCE)})
 
 
-@cocotb.test(expect_fail=True)
+@cocotb.test()
 async def limit_release_after_pushing_gives_no_burst(dut: Any) -> None:
-    """KNOWN BUG (expected to fail until fixed): while an inhibit holds an axis, its commanded
-    position keeps moving toward the limit (``hdl/stepgen.py`` only withholds the steps), so
-    the steps pile up as pending; when the switch is released they are emitted at once, a
-    burst at the pulse-timing limit with no command. Here: push into a pressed max limit for
-    8 ticks at 3 steps/tick with the limit set flag-only, jog_stop, release, clear: 0 steps
-    may follow (nothing was commanded after the jog_stop)."""
+    """Reliability finding 2 (fixed in ``hdl/stepgen.py``): while an inhibit holds an axis, its
+    commanded position keeps moving toward the limit; the steps it commands into the switch
+    are dropped (counted in the step generator's slip), not held, so releasing the switch
+    gives no burst. Here: push into a pressed max limit for 8 ticks at 3 steps/tick with the
+    limit set flag-only, jog_stop, release, clear: 0 steps may follow (nothing was commanded
+    after the jog_stop; the held steps used to come out as a burst of 23)."""
     tb = RelTB(dut)
     await tb.reset()
     await tb.configure()

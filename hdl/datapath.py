@@ -7,7 +7,11 @@ Cycle rules (the golden model ``sim.model.datapath`` implements exactly these)
   is the first after reset). Strobes and levels are sampled in the cycle they are high.
 - ``kill`` (level) or ``abort`` (strobe) in cycle ``c``: no step rises after ``c`` (pulses
   already high complete), every axis is rebased on its emitted position (velocity 0, pending
-  steps discarded), the FIFO is flushed, the state becomes Idle. Words written in ``c`` drop.
+  steps discarded, slip cleared), the FIFO is flushed, the state becomes Idle. Words written
+  in ``c`` drop.
+- ``inhibit_pos`` / ``inhibit_neg`` (limit switches): a step due toward an inhibited side is
+  dropped, not held (counted in the step generator's ``slip``, :mod:`hdl.stepgen`), so a
+  released switch never lets out a burst; motion away is immediate.
 - Idle: ``start`` (without stop/stop_request) → Armed. ``jog_start[i]`` → Jog with
   ``target[i] = jog_vel[i]``.
 - Armed: at a tick with a record in the shadow, the record loads (→ Run).

@@ -8,20 +8,33 @@ Timing in clock cycles (``L``, ``S``, ``DS``, ``DH``; a value of 0 acts as 1):
 - ``dir`` changes only while ``step`` is low and at least ``DH`` cycles after the last fall;
 - the next rise comes at least ``DS`` cycles after a ``dir`` change.
 
-Per cycle (registered outputs, decided from this cycle's inputs): with ``pending = cmd != pos``
-and ``fwd = cmd > pos`` (32-bit wrap-around difference):
+Limit switches: pending steps toward an inhibited side are dropped and counted in ``slip``;
+motion away is immediate. The generator follows ``cmd - slip``, not ``cmd``: while a switch
+inhibits a side, the command may keep moving into it (a flag-only limit, a controlled stop),
+and holding those steps would release them as a burst at the pulse-timing limit, with no
+command, once the switch opens. ``pos`` stays truthful: it counts the pulses on the pin.
+``slip`` is kept until ``block`` (the datapath rebases the command on ``pos`` then), so an
+absolute record start after a slip stays offset by the steps the switch took away.
 
+Per cycle (registered outputs, decided from this cycle's inputs): with ``diff = cmd - slip -
+pos`` (32-bit wrap-around), ``fwd = diff > 0``, ``drop = diff != 0`` and the side ``diff``
+points to inhibited (``inhibit_pos`` if ``fwd``, else ``inhibit_neg``), ``pending = diff != 0``
+and not ``drop``:
+
+- ``block``: ``slip <- 0``; else ``drop``: ``slip <- cmd - pos`` (from the next cycle nothing
+  is pending; no step and no ``dir`` change toward the switch).
 - ``step`` high: count down ``t_high``; at 1 fall, ``t_space <- S-1``, ``t_hold <- DH-1``.
 - ``step`` low: counters ``t_space``, ``t_hold``, ``t_setup`` count down to 0; if ``pending``
   and not ``block``: if ``fwd != dir`` and ``t_hold == 0``: ``dir <- fwd``,
-  ``t_setup <- DS-1``; if ``fwd == dir``, ``t_space == 0``, ``t_setup == 0`` and that side is
-  not inhibited: ``step <- 1``, ``t_high <- L``, ``pos <- pos ± 1`` (counted at the rise).
+  ``t_setup <- DS-1``; if ``fwd == dir``, ``t_space == 0`` and ``t_setup == 0``:
+  ``step <- 1``, ``t_high <- L``, ``pos <- pos ± 1`` (counted at the rise).
 - ``timing_wait`` pulses when a step is pending, not blocked, and held back by pulse timing:
   ``step`` high, or ``fwd == dir`` with ``t_space != 0``, or ``fwd != dir`` with
-  ``t_hold != 0``. (The setup wait after a reversal and inhibits are not timing waits.)
+  ``t_hold != 0``. (The setup wait after a reversal and dropped steps are not timing waits.)
 
 ``block`` (kill, abort) and ``inhibit_*`` act in the same cycle: with either high in cycle
-``c`` no rise appears in cycle ``c + 1``. A pulse already high completes its full length.
+``c`` no rise toward that side appears in cycle ``c + 1``. A pulse already high completes its
+full length.
 """
 
 from __future__ import annotations
@@ -47,7 +60,8 @@ class StepGen(wiring.Component):
     step_len, step_space, dir_setup, dir_hold : In(16)
         Timing [clock cycles], 0 acts as 1.
     inhibit_pos, inhibit_neg : In(1)
-        No step toward + / − while high (limit switches); steps away allowed.
+        No step toward + / − while high (limit switches): a step due toward that side is
+        dropped (counted in the internal ``slip`` register), steps away are immediate.
     block : In(1)
         No new step rises (kill, abort).
     step, dir : Out(1)
@@ -85,20 +99,30 @@ class StepGen(wiring.Component):
         def at_least_1(v):
             return Mux(v == 0, 1, v)
 
+        # steps the command moved into an inhibited side and that were never emitted
+        slip = Signal(signed(POSITION.width))
         diff = Signal(signed(POSITION.width))
+        due = Signal()
+        drop = Signal()
         pending = Signal()
         fwd = Signal()
         dir_ok = Signal()
-        inhibited = Signal()
         m.d.comb += [
-            diff.eq(self.cmd - self.pos),
-            pending.eq(diff != 0),
+            diff.eq(self.cmd - slip - self.pos),
+            due.eq(diff != 0),
             fwd.eq(diff > 0),
+            drop.eq(due & Mux(fwd, self.inhibit_pos, self.inhibit_neg)),
+            pending.eq(due & ~drop),
             dir_ok.eq(fwd == self.dir),
-            inhibited.eq(Mux(self.dir, self.inhibit_pos, self.inhibit_neg)),
             self.timing_wait.eq(pending & ~self.block & (
                 self.step | (dir_ok & (t_space != 0)) | (~dir_ok & (t_hold != 0)))),
         ]
+
+        # block: the datapath rebases the command on pos in this cycle, so nothing slipped
+        with m.If(self.block):
+            m.d.sync += slip.eq(0)
+        with m.Elif(drop):
+            m.d.sync += slip.eq(self.cmd - self.pos)
 
         with m.If(self.step):
             with m.If(t_high <= 1):
@@ -120,7 +144,7 @@ class StepGen(wiring.Component):
                             self.dir.eq(fwd),
                             t_setup.eq(at_least_1(self.dir_setup) - 1),
                         ]
-                with m.Elif((t_space == 0) & (t_setup == 0) & ~inhibited):
+                with m.Elif((t_space == 0) & (t_setup == 0)):
                     m.d.sync += [
                         self.step.eq(1),
                         t_high.eq(at_least_1(self.step_len)),

@@ -248,6 +248,53 @@ def test_jog_trapezoid_and_scurve_inhibit():
     assert len(rtl["rises"][0]) > 20 and len(rtl["rises"][1]) > 20
 
 
+def limit_push_script(pressed: bool) -> dict:
+    """Both axes jog at +2 steps/tick for 20 ticks, into a pressed max limit if ``pressed``;
+    jog_stop; axis 0's switch opens at cycle 900 (axis 1's stays pressed); from 1301 both jog
+    at -2 steps/tick, away from the switch, for 10 ticks."""
+    script: dict = {}
+    setup_inputs(script)
+    for a in range(AXES):
+        script[0] += [("param", "jog_vel", D1.to_int(2.0), a),
+                      ("param", "jog_accel", D2.to_int(0.5), a)]
+        if pressed:
+            script[0].append(("level", "inhibit_pos", 1, a))
+    script.setdefault(5, []).append(("strobe", "jog_start", 0b11))
+    script.setdefault(5 + 20 * 32, []).append(("strobe", "jog_stop", 0b11))
+    if pressed:
+        script.setdefault(900, []).append(("level", "inhibit_pos", 0, 0))
+    script.setdefault(1300, []).extend(("param", "jog_vel", D1.to_int(-2.0), a)
+                                       for a in range(AXES))
+    script.setdefault(1301, []).append(("strobe", "jog_start", 0b11))
+    script.setdefault(1301 + 10 * 32, []).append(("strobe", "jog_stop", 0b11))
+    return script
+
+
+def test_limit_release_after_pushing_gives_no_burst():
+    """Reliability finding 2: steps the command moved into a pressed switch are dropped, not
+    held. The same jog without the switch emits the steps it commands (> 30); with it, 0 steps
+    toward the switch before or after the release, no dir change toward it, and the move away
+    starts within 4 ticks of its jog_start on both axes (held steps would first have to be
+    worked off: > 30 steps of command at <= 2 steps/tick is over 15 ticks)."""
+    free, _ = run_both(limit_push_script(pressed=False), 1301, name="limit_push_free")
+    pushed_steps = [len(r) for r in free["rises"]]
+    assert min(pushed_steps) > 30, f"the jog must command > 30 steps, got {pushed_steps}"
+
+    rtl, model = run_both(limit_push_script(pressed=True), 2000, name="limit_push")
+    compare(rtl, model)
+    for a in range(AXES):
+        rises = rtl["rises"][a]
+        early = [c for c in rises if c < 1301]
+        assert not early, (f"axis {a}: {len(early)} steps before the move away (toward the "
+                           f"switch, or a burst after axis 0's release at 900): {early[:8]}")
+        assert rtl["dirs"][a] == [], f"axis {a}: dir changed toward the switch: {rtl['dirs'][a]}"
+        assert rises and rises[0] <= 1301 + 4 * 32, (
+            f"axis {a}: the move away must start within 4 ticks of cycle 1301, first step at "
+            f"{rises[0] if rises else None}")
+        assert rtl["pos"][a] == -len(rises), (a, rtl["pos"][a], len(rises))
+        assert len(rises) > 15, f"axis {a}: only {len(rises)} steps away"
+
+
 def test_overflow_refuses_whole_record():
     script: dict = {}
     setup_inputs(script)

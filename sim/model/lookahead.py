@@ -29,7 +29,7 @@ class StepGenSnap:
     last_wait: tuple[int, int] | None
 
 
-_SG_REGS = ("c", "step", "dir", "pos", "t_high", "t_space", "t_hold", "t_setup")
+_SG_REGS = ("c", "step", "dir", "pos", "slip", "t_high", "t_space", "t_hold", "t_setup")
 
 
 @dataclass

@@ -204,6 +204,10 @@ class StepGenModel:
     ``timing(name, c)`` returns a step timing parameter in cycle ``c``; ``block(c)`` and
     ``inhibit(side, c)`` the levels; ``next_level_change(c)`` the next cycle any of them
     changes (or None).
+
+    The generator follows ``cmd - slip``: a step due toward an inhibited side is dropped and
+    counted in ``slip`` [steps] (``slip <- cmd - pos``), ``block`` clears it, as in
+    :mod:`hdl.stepgen`.
     """
 
     def __init__(self, track: CmdTrack, timing, block, inhibit, next_level_change) -> None:
@@ -214,6 +218,7 @@ class StepGenModel:
         self.step = 0
         self.dir = 0
         self.pos = 0
+        self.slip = 0  # steps commanded into an inhibited side and never emitted
         self.t_high = self.t_space = self.t_hold = self.t_setup = 0
         self.rises: list[int] = []  # cycles in which step is first high
         self.dir_changes: list[tuple[int, int]] = []  # (first cycle with new dir, dir)
@@ -247,8 +252,16 @@ class StepGenModel:
                 nxt.append(lv)
             e = min(nxt)  # [c, e): cmd, block and inhibits constant
             cmd = tr.cmd_at(c)
-            diff = _wrap32(cmd - self.pos)
-            pending = diff != 0 and not self.block(c)
+            blocked = self.block(c)
+            diff = _wrap32(cmd - self.slip - self.pos)
+            # drop or clear in cycle c (registered: from c + 1 the difference is 0; pos does not
+            # change in [c, e) then, so it stays 0 for the rest of the interval)
+            if blocked:
+                self.slip = 0
+            elif diff != 0 and self.inhibit("pos" if diff > 0 else "neg", c):
+                self.slip = _wrap32(cmd - self.pos)
+                diff = 0
+            pending = diff != 0 and not blocked
             if self.step:
                 f = c + self.t_high - 1  # the cycle it falls at the end of
                 stop = min(e - 1, f)
@@ -284,10 +297,6 @@ class StepGenModel:
                 continue
             if self.t_space:
                 self._wait(c, min(c + self.t_space, e))
-            if self.inhibit("pos" if self.dir else "neg", c):
-                self._decr(e - c)
-                self.c = e
-                continue
             y = c + max(self.t_space, self.t_setup)
             if y < e:
                 self._decr(y + 1 - c)
