@@ -136,6 +136,9 @@ class CoreModel(RegisterSide):
         self.gripper_changes: Changes = [(0, 0)]
         self.irq_changes: Changes = [(0, 0)]
         self.chunks = 0  # loop iterations (for speed figures)
+        # Batch the ramp's quiet control cycles into one chunk (same edges, far fewer
+        # chunks); False gives the chunk-per-visited-cycle reference the tests compare with.
+        self.batch_quiet = True
 
     # --- the loop ------------------------------------------------------------------------------
 
@@ -213,9 +216,6 @@ class CoreModel(RegisterSide):
         """End of the chunk [c, n) in which every input of every block model is constant."""
         dp = self.dp
         cands = [limit]
-        x = dp._next_control(limit)  # the datapath's next visited cycle
-        if x < limit:
-            cands.append(x + 1)  # its registers change from x + 1
         if self._ilk_busy or c in self._clr:
             cands.append(c + 1)
         for g in self._cond:
@@ -226,7 +226,29 @@ class CoreModel(RegisterSide):
         if w is not None:
             cands.append(w)
         n = min(cands)
-        if n > c + 1 and not self._dp_flags(c) >> 2 & 1:
+        wait_set = self._dp_flags(c) >> 2 & 1
+        if self.batch_quiet and n > c + 1 and dp.state in (State.JOG, State.STOP):
+            # Batch the ramp's quiet control cycles (sim.model.datapath_quiet): the
+            # interlocks would see the same inputs after each, so the chunk ends only after
+            # the first cycle that is not quiet. An interlocks event due inside the chunk is
+            # evaluated where the chunk would have ended without batching: after the first
+            # control cycle at or past it.
+            heap = self.ilk._event_heap
+            due = heap[0] - 1 if heap else None
+            snap = dp.snap_control()
+            x = dp.run_quiet(n, due)
+            n = min(n, x + 1)
+            if n > c + 1 and not wait_set:
+                cut = self._cut_at_timing_wait(c, min(x, n), n)
+                if cut < n:
+                    # the batch ran past the cut: undo it, the datapath reprocesses it
+                    dp.restore_control(snap)
+                    n = cut
+            return n
+        x = dp._next_control(n)  # the datapath's next visited cycle
+        if x < n:
+            n = x + 1  # its registers change from x + 1
+        if n > c + 1 and not wait_set:
             n = self._cut_at_timing_wait(c, min(x, n), n)
         return n
 

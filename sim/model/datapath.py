@@ -28,6 +28,7 @@ from sw.segments import SegmentRecord
 
 from .datapath_control import ControlMixin, State
 from .datapath_fifo import FifoModel
+from .datapath_quiet import QuietMixin
 from .stepgen import CmdTrack, StepGenModel
 
 __all__ = ["PARAMS", "DatapathModel", "State"]
@@ -37,6 +38,7 @@ PARAMS = ("step_len", "step_space", "dir_setup", "dir_hold", "vmax", "jog_vel", 
 LEVELS = ("kill", "stop_request", "inhibit_pos", "inhibit_neg")
 STROBES = ("start", "stop", "abort", "jog_start", "jog_stop", "clear_flags")
 FLAGS = ("underrun", "overflow", "timing_wait", "bad_value")
+TIMING = ("step_len", "step_space", "dir_setup", "dir_hold")
 
 
 class _Timeline:
@@ -54,14 +56,17 @@ class _Timeline:
             self.v.append(value)
 
     def at(self, cycle: int) -> int:
-        return self.v[bisect.bisect_right(self.c, cycle) - 1]
+        c = self.c
+        if cycle >= c[-1]:  # the common case: at or after the last change
+            return self.v[-1]
+        return self.v[bisect.bisect_right(c, cycle) - 1]
 
     def next_change(self, cycle: int) -> int | None:
         i = bisect.bisect_right(self.c, cycle)
         return self.c[i] if i < len(self.c) else None
 
 
-class DatapathModel(ControlMixin):
+class DatapathModel(QuietMixin, ControlMixin):
     """Golden model of the motion datapath (FIFO, interpolators, ramps, step generators)."""
 
     def __init__(self, axes: int = 4, tick_log2: int = 10, fifo_depth: int = 256) -> None:
@@ -76,6 +81,10 @@ class DatapathModel(ControlMixin):
         for a in range(axes):
             self.levels[("inhibit_pos", a)] = _Timeline()
             self.levels[("inhibit_neg", a)] = _Timeline()
+        self._kill = self.levels[("kill", None)]
+        # some step timing value is 0 at some cycle (bad_value in every cycle it lasts; the
+        # ports start at 0); while none is, the per-cycle checks for it are skipped
+        self.zero_timing_seen = True
         self.blocks: list[tuple[int, int]] = []  # abort cycles as [c, c+1)
         # per axis, every cycle where kill, an abort block or one of its inhibits changes
         self._level_changes: list[list[int]] = [[] for _ in range(axes)]
@@ -113,6 +122,9 @@ class DatapathModel(ControlMixin):
         if name not in PARAMS:
             raise ValueError(f"Parameter must be one of {PARAMS}, not {name!r}")
         self.params[(name, axis)].set(cycle, int(value))
+        if name in TIMING:
+            self.zero_timing_seen = any(0 in self.params[(t, a)].v
+                                        for t in TIMING for a in range(self.axes))
         self._inputs(cycle)["params"] = True
 
     def set_level(self, cycle: int, name: str, value: int, axis: int | None = None) -> None:
@@ -146,10 +158,13 @@ class DatapathModel(ControlMixin):
 
     # ---- per-axis helpers ---------------------------------------------------------------
     def _block(self, c: int) -> bool:
-        if self.levels[("kill", None)].at(c):
+        if self._kill.at(c):
             return True
-        i = bisect.bisect_right(self.blocks, (c, c + 1)) - 1
-        return i >= 0 and self.blocks[i][0] <= c < self.blocks[i][1]
+        blocks = self.blocks
+        if not blocks or c >= blocks[-1][1]:
+            return False
+        i = bisect.bisect_right(blocks, (c, c + 1)) - 1
+        return i >= 0 and blocks[i][0] <= c < blocks[i][1]
 
     def _note_level_change(self, a: int, cycle: int) -> None:
         lst = self._level_changes[a]
@@ -158,17 +173,22 @@ class DatapathModel(ControlMixin):
             lst.insert(i, cycle)
 
     def _make_sg(self, a: int) -> StepGenModel:
+        # the step generator model calls these at every event: bind the lookups once
+        tls = {name: self.params[(name, a)] for name in PARAMS}
+        sides = {"pos": self.levels[("inhibit_pos", a)], "neg": self.levels[("inhibit_neg", a)]}
+
         def timing(name: str, c: int) -> int:
-            return self.params[(name, a)].at(c)
+            return tls[name].at(c)
 
         def inhibit(side: str, c: int) -> int:
-            return self.levels[(f"inhibit_{side}", a)].at(c)
+            return sides[side].at(c)
 
         changes = self._level_changes[a]
 
         def next_level_change(c: int) -> int | None:
-            i = bisect.bisect_right(changes, c)
-            return changes[i] if i < len(changes) else None
+            if not changes or c >= changes[-1]:
+                return None
+            return changes[bisect.bisect_right(changes, c)]
 
         return StepGenModel(self.tracks[a], timing, self._block, inhibit, next_level_change)
 

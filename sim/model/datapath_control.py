@@ -91,8 +91,9 @@ class ControlMixin:
         jog_stop = inp.get("jog_stop", 0)
         n = self.axes
         sets: set[int] = set()
-        if any(self._p(t, a, x) == 0 for a in range(n)
-               for t in ("step_len", "step_space", "dir_setup", "dir_hold")):
+        if self.zero_timing_seen and any(
+                self._p(t, a, x) == 0 for a in range(n)
+                for t in ("step_len", "step_space", "dir_setup", "dir_hold")):
             sets.add(3)
         flush = False
         take = False
