@@ -112,8 +112,8 @@ def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
     print(f"{'item':<17}{'scenarios':>10}{'faults':>8}{'violations':>11}  figures")
     for name, f, note in rows:
         print(f"{name:<17}{f['scenarios']:>10}{f['faults']:>8}{f['violations']:>11}  {note}")
-    print(f"known bug: limit burst after release: {fig['limit_burst']['steps_after_release']} "
-          "steps (test expects the failure)")
+    print(f"limit release after pushing into the switch: "
+          f"{fig['limit_burst']['steps_after_release']} steps burst out (must be 0)")
     data = {"long": long, "counts": counts, "figures": fig, "host": host, "kill9": k9,
             "table": [{"item": n, **{k: f[k] for k in ("scenarios", "faults", "violations")},
                        "note": note} for n, f, note in rows]}
