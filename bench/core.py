@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import time
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +58,21 @@ def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
             "faults": summary["faults"],
             "vs_model": None if fabric == "model" else compare_logs(logs[fabric], logs["model"]),
         })
+    # The golden model with teaching by jogging: the whole `packmotion run --fabric model` job.
+    work = out_dir / "core_model_teach"
+    if work.exists():
+        shutil.rmtree(work)
+    t0, c0 = time.perf_counter(), time.process_time()
+    taught, _, _, _ = execute_job(job, "model", COSIM, work, teach=True, method="optimal",
+                                  seed=1, poll_s=0.05)
+    model_teach = {"wall_s": round(time.perf_counter() - t0, 3),
+                   "cpu_s": round(time.process_time() - c0, 3),
+                   "simulated_cycles": taught["simulated_cycles"],
+                   "max_waypoint_error_steps": taught["max_waypoint_error_steps"],
+                   "faults": taught["faults"]}
+    print(f"golden model, paper's job with teaching: {model_teach['wall_s']:.2f} s wall, "
+          f"{model_teach['cpu_s']:.2f} s CPU, {model_teach['simulated_cycles']} cycles, "
+          f"waypoint error {model_teach['max_waypoint_error_steps']}")
     figures = {
         "hardware_clk_hz": HARDWARE.clk_hz, "hardware_tick_log2": HARDWARE.tick_log2,
         "velocity_resolution_hz": velocity_resolution_hz(HARDWARE.clk_hz, HARDWARE.tick_log2),
@@ -84,6 +100,7 @@ def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
           f"{figures['max_step_rate_hz_default_timing'] / 1e6:.2f} MHz (10+10)")
     for t, d in synth.items():
         print(f"synth {t}: {d}")
-    data = {"cosim": rows, "figures": figures, "synth": synth}
+    data = {"cosim": rows, "model_with_teaching": model_teach, "figures": figures,
+            "synth": synth}
     write_json("core", data, out_dir)
     return data
