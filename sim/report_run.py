@@ -67,17 +67,25 @@ def plot_execution(rep: ExecutionReport, names: Sequence[str], spu: np.ndarray,
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(10, 3))
-    for name in names:
-        ax.plot(t, s[f"{name}.error"], lw=0.7, label=name)
-    ax.axhline(1, color="C3", ls="--", lw=0.8)
-    ax.axhline(-1, color="C3", ls="--", lw=0.8)
-    ax.set_ylim(-1.2, 1.2)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("executed − float [steps]")
-    ax.set_title("Position error at every tick (±1 step dashed)")
-    ax.legend(ncol=len(names), fontsize=8)
-    ax.grid(alpha=0.3)
+    # Executed steps are integers, the float curve is not: the error fills ±0.5 step by
+    # construction, so draw its envelope (largest |error| per 50 ms) per axis, not every tick.
+    fig, axs = plt.subplots(n, 1, figsize=(10, 1.6 * n + 0.6), sharex=True, squeeze=False)
+    per = max(1, round(0.05 / max(float(t[1] - t[0]), 1e-12))) if t.size > 1 else 1
+    for a, name in enumerate(names):
+        err = np.abs(s[f"{name}.error"])
+        k = err.size // per * per
+        env = err[:k].reshape(-1, per).max(axis=1) if k else err
+        te = t[:k].reshape(-1, per)[:, 0] if k else t
+        ax = axs[a, 0]
+        ax.plot(te, env, lw=0.9, color=f"C{a}")
+        ax.axhline(1.0, color="C3", ls="--", lw=0.8)
+        ax.axhline(0.5, color="0.5", ls=":", lw=0.8)
+        ax.set_ylim(0, 1.1)
+        ax.set_ylabel(f"{name} |err|")
+        ax.grid(alpha=0.3)
+    axs[-1, 0].set_xlabel("time [s]")
+    fig.suptitle("|executed − float| [steps], largest per 50 ms (1 step dashed, ½ step dotted: "
+                 "the rounding of a whole step)")
     fig.tight_layout()
     paths.append(out / "error_steps.png")
     fig.savefig(paths[-1], dpi=110)
