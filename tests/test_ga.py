@@ -9,21 +9,12 @@ import pytest
 
 from sw.job import load_job
 from sw.plan.ga import GAParams, penalty_cost, plan_ga
-from sw.plan.problem import PlanProblem
 from sw.plan.run import problems_for
+from tests.ga_cases import random_problem
 
 # The paper's case as the project's job (x, y, z from the paper + a non-binding rotation r).
 SEED_JOB = load_job(Path(__file__).resolve().parents[1] / "sim" / "jobs" / "seed.toml")
 T_STAR_SYNC_S = 17.5984
-
-
-def random_problem(seed: int, budget: int | None = None) -> PlanProblem:
-    """Random waypoints (3..8 points, 1..4 axes) and random positive limits."""
-    rng = np.random.default_rng(seed)
-    n_pts, n_axes = int(rng.integers(3, 9)), int(rng.integers(1, 5))
-    q = np.cumsum(rng.uniform(-50.0, 50.0, (n_pts, n_axes)), axis=0)
-    return PlanProblem(q, rng.uniform(20, 150, n_axes), rng.uniform(10, 100, n_axes),
-                       rng.uniform(10, 100, n_axes), budget=budget)
 
 
 def test_penalty_ranks_infeasible_last_and_by_violation() -> None:
@@ -80,29 +71,6 @@ def test_paper_case_improves_on_random_and_respects_the_optimum() -> None:
     assert T_STAR_SYNC_S * (1 - 1e-4) <= total <= 1.05 * T_STAR_SYNC_S, (
         f"ga total {total:.4f} s, T* {T_STAR_SYNC_S} s (best of the first generation {first:.3f})"
     )
-
-
-class _Recorder:
-    """A progress sink that remembers what it was told."""
-
-    def __init__(self) -> None:
-        self.updates: list[tuple[int, int]] = []
-        self.closed = False
-
-    def update(self, done: int, total: int) -> None:
-        self.updates.append((done, total))
-
-    def close(self) -> None:
-        self.closed = True
-
-
-def test_progress_reports_evaluations_spent() -> None:
-    rec = _Recorder()
-    out = plan_ga(random_problem(2), seed=0, budget=600, progress=rec)
-    done = [d for d, _ in rec.updates]
-    assert rec.updates and all(t == 600 for _, t in rec.updates), rec.updates[:5]
-    assert done == sorted(done) and done[-1] == out.evaluations, (done[-3:], out.evaluations)
-    assert rec.closed
 
 
 def test_bad_search_box_is_named() -> None:

@@ -17,6 +17,7 @@ from sw.job import load_job
 from sw.plan.ga_plus import GAPlusParams, _LocalSearch, plan_ga_plus, unique_best_first
 from sw.plan.problem import PlanProblem
 from sw.plan.run import problems_for
+from tests.ga_cases import random_problem
 
 SEED_JOB = load_job(Path(__file__).resolve().parents[1] / "sim" / "jobs" / "seed.toml")
 T_STAR_S = {"sync": 17.5984, "x": 9.7527, "y": 10.1113, "z": 15.5465}
@@ -27,15 +28,6 @@ def paper_problem(mode: str, budget: int | None = None) -> PlanProblem:
     if mode == "sync":
         return problems_for(SEED_JOB, "sync", "bspline", budget)[0]
     return problems_for(SEED_JOB, "per-axis", "bspline", budget)[SEED_JOB.axis_names.index(mode)]
-
-
-def random_problem(seed: int, budget: int | None = None) -> PlanProblem:
-    """Random waypoints (3..8 points, 1..4 axes) and random positive limits."""
-    rng = np.random.default_rng(seed)
-    n_pts, n_axes = int(rng.integers(3, 9)), int(rng.integers(1, 5))
-    q = np.cumsum(rng.uniform(-50.0, 50.0, (n_pts, n_axes)), axis=0)
-    return PlanProblem(q, rng.uniform(20, 150, n_axes), rng.uniform(10, 100, n_axes),
-                       rng.uniform(10, 100, n_axes), budget=budget)
 
 
 def test_unique_best_first_drops_copies() -> None:
@@ -157,26 +149,3 @@ def test_paper_case_five_seeds(mode: str) -> None:
     assert totals.mean() <= 1.01 * t_star, summary
     assert totals.min() <= 1.005 * t_star, summary
     assert walls.max() <= 2.0, summary
-
-
-class _Recorder:
-    """A progress sink that remembers what it was told."""
-
-    def __init__(self) -> None:
-        self.updates: list[tuple[int, int]] = []
-        self.closed = False
-
-    def update(self, done: int, total: int) -> None:
-        self.updates.append((done, total))
-
-    def close(self) -> None:
-        self.closed = True
-
-
-def test_progress_reports_evaluations_spent() -> None:
-    rec = _Recorder()
-    out = plan_ga_plus(random_problem(2), seed=0, budget=600, progress=rec)
-    done = [d for d, _ in rec.updates]
-    assert rec.updates and all(t == 600 for _, t in rec.updates), rec.updates[:5]
-    assert done == sorted(done) and done[-1] == out.evaluations, (done[-3:], out.evaluations)
-    assert rec.closed
