@@ -22,7 +22,7 @@ from sw.driver import CoreInfo, MotionDriver
 from sw.job import Job
 from sw.playback import PlaybackPlan, PlaybackRun, approach, axis_configs, execute, prepare
 from sw.teach.operator import JogProfile, TeachReport, teach_points
-from sw.teach.store import TeachStore
+from sw.teach.store import TeachPoint, TeachStore
 
 __all__ = ["SessionResult", "run_session"]
 
@@ -99,8 +99,6 @@ async def run_session(
                 driver, store, job.name, targets, job.program.kinds, job.axis_names, spu,
                 profile, on_point=lambda i, p: log(f"taught P{i + 1} at {p} steps"))
         else:
-            from sw.teach.store import TeachPoint
-
             store.create_program(job.name, job.axis_names, spu, [
                 TeachPoint.from_steps([int(x) for x in row], spu, k, f"P{i + 1}")
                 for i, (row, k) in enumerate(zip(targets, job.program.kinds, strict=True))])
