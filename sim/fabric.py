@@ -1,9 +1,10 @@
 """The fabric configurations the co-simulation runs, and their step timing.
 
 The hardware build is 50 MHz with a 48.8 kHz tick. Simulating many seconds of motion at 50 MHz
-under an event simulator is far too slow (Icarus runs this core at roughly 20–50 k cycles/s), so
-co-simulation runs the same RTL at a lower clock with a proportionally lower tick rate. The
-gateware is generic in both; the tests run it at several settings.
+under an event simulator is far too slow (Icarus runs this core at about 22 k cycles/s,
+``python -m bench core``), so co-simulation runs the same RTL at a lower clock with a
+proportionally lower tick rate. The gateware is generic in both; the tests run it at several
+settings.
 """
 
 from __future__ import annotations
