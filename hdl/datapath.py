@@ -65,6 +65,7 @@ from sw.formats import (
 )
 
 from .interpolator import AxisInterpolator
+from .magnitude import beyond
 from .ramp import RAMP_LATENCY, RAMP_W, RampPipeline
 from .segment_fifo import SegmentFifo
 from .stepgen import StepGen
@@ -228,16 +229,14 @@ class MotionDatapath(wiring.Component):
         zero_timing = Signal(n)
         targets_zero = Signal()
         for i in range(n):
-            vmax_int = Signal(VMAX.width + sh_v, name=f"vmax_int{i}")
-            m.d.comb += vmax_int.eq(self.vmax[i] << sh_v)
-            vn = ip[i].vel_next
-            d1, jv, vm = fifo.rec_d1[i], self.jog_vel[i], self.vmax[i]
+            vm = self.vmax[i]
             assert D1.frac == VELOCITY.frac == VMAX.frac
             m.d.comb += [
-                bad_adv_now[i].eq((vn > vmax_int) | (vn < -vmax_int)),
+                # |vel + d2| > vmax, vmax shifted to the internal scale
+                bad_adv_now[i].eq(beyond(m, ip[i].vel_next, vm, sh_v, f"bad_adv{i}")),
                 # same scale: compare the raw 32-bit fields
-                bad_load_now[i].eq((d1 > vm) | (d1 < -vm)),
-                bad_jog[i].eq((jv > vm) | (jv < -vm)),
+                bad_load_now[i].eq(beyond(m, fifo.rec_d1[i], vm, 0, f"bad_load{i}")),
+                bad_jog[i].eq(beyond(m, self.jog_vel[i], vm, 0, f"bad_jog{i}")),
                 zero_timing[i].eq((self.step_len[i] == 0) | (self.step_space[i] == 0)
                                   | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
                 ip[i].p0.eq(fifo.rec_p0[i]), ip[i].d1.eq(fifo.rec_d1[i]),
