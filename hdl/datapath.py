@@ -204,6 +204,15 @@ class MotionDatapath(wiring.Component):
         blk = Signal()
         stop_any = Signal()
         m.d.comb += [blk.eq(self.abort | self.kill), stop_any.eq(self.stop | self.stop_request)]
+        # kill / abort in cycle c: the velocities drop to 0 and no step rises after c at once;
+        # the wide position rebase and the S-curve state clear follow at the end of c + 1, from
+        # a register, with the step generators held blocked through c + 1. Nothing can see the
+        # difference: the command moves only into the blocked generators, the state is Idle
+        # in c + 1 (no record, ramp or vmax check uses the old values before c + 2), and the
+        # emitted position the rebase takes cannot change while blocked. This keeps the
+        # interlocks' combinational kill off ~1,000 flip-flop inputs.
+        blk_d = Signal()
+        m.d.sync += blk_d.eq(blk)
 
         # FIFO, status
         m.d.comb += [
@@ -243,7 +252,8 @@ class MotionDatapath(wiring.Component):
                 ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i]),
                 ip[i].rebase_pos.eq(sg[i].pos),
                 ip[i].vel_in.eq(rp.vel_next),
-                sg[i].cmd.eq(ip[i].cmd), sg[i].block.eq(blk),
+                sg[i].cmd.eq(ip[i].cmd), sg[i].block.eq(blk | blk_d),
+                ip[i].rebase.eq(blk_d), ip[i].zero_vel.eq(blk),
                 sg[i].step_len.eq(self.step_len[i]), sg[i].step_space.eq(self.step_space[i]),
                 sg[i].dir_setup.eq(self.dir_setup[i]), sg[i].dir_hold.eq(self.dir_hold[i]),
                 sg[i].inhibit_pos.eq(self.inhibit_pos[i]),
@@ -312,8 +322,7 @@ class MotionDatapath(wiring.Component):
             m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
 
         with m.If(blk):
-            m.d.comb += [fifo.flush.eq(1)] + [ip[i].rebase.eq(1) for i in range(n)]
-            m.d.comb += ramp_clear.eq(1)
+            m.d.comb += fifo.flush.eq(1)
             m.d.sync += [state.eq(State.IDLE), seq.eq(0)] + [t.eq(0) for t in target]
         with m.Else():
             # An If/Elif chain rather than a Switch: Yosys writes one Verilog process per
@@ -393,7 +402,7 @@ class MotionDatapath(wiring.Component):
         with m.If((state == State.RUN) & tick & (remaining == 1) & ~fifo.rec_valid & last):
             m.d.comb += [ip[i].vel_in.eq(0) for i in range(n)]
 
-        with m.If(ramp_clear):
+        with m.If(ramp_clear | blk_d):
             m.d.sync += [r.eq(0) for r in ra + rb]
         m.d.sync += flags.eq((flags & ~self.clear_flags) | set_flags)
         return m

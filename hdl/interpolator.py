@@ -11,8 +11,12 @@ Per cycle (priority order), at the end of the cycle:
 
 - ``rebase``: ``acc <- rebase_pos + 1/2`` step (the mid-step bias), ``vel, d2, d3 <- 0``;
 - ``load``: ``acc <- p0``, ``vel <- d1``, ``d2 <- d2_in``, ``d3 <- d3_in`` (record start);
-- otherwise ``acc <- acc + vel`` and, with ``advance``: ``vel <- vel + d2``, ``d2 <- d2 + d3``;
-  with ``set_vel`` instead: ``vel <- vel_in`` (the ramp's value).
+- otherwise ``acc <- acc + vel`` and, with ``zero_vel``: ``vel <- 0``; else with ``advance``:
+  ``vel <- vel + d2``, ``d2 <- d2 + d3``; with ``set_vel`` instead: ``vel <- vel_in`` (the
+  ramp's value).
+
+``zero_vel`` lets the datapath stop an axis at once and rebase it one cycle later: the wide
+``acc``/``d2``/``d3`` rebase then hangs off a register instead of the interlocks' ``kill``.
 """
 
 from __future__ import annotations
@@ -53,6 +57,8 @@ class AxisInterpolator(wiring.Component):
         New velocity [steps/tick, ACC_FRAC fraction bits].
     rebase : In(1)
         Set the position to ``rebase_pos`` (+1/2 step) and stop.
+    zero_vel : In(1)
+        Set the velocity to 0 (only without ``load``); the position keeps its value.
     rebase_pos : In(signed(32))
         Position [steps] to rebase on (the emitted position after an abort).
     cmd : Out(signed(32))
@@ -77,6 +83,7 @@ class AxisInterpolator(wiring.Component):
             "set_vel": In(1),
             "vel_in": In(signed(VEL_ACC.width)),
             "rebase": In(1),
+            "zero_vel": In(1),
             "rebase_pos": In(signed(POSITION.width)),
             "cmd": Out(signed(POSITION.width)),
             "vel": Out(signed(VEL_ACC.width)),
@@ -109,7 +116,9 @@ class AxisInterpolator(wiring.Component):
             ]
         with m.Else():
             m.d.sync += acc.eq(acc + self.vel)
-            with m.If(self.advance):
+            with m.If(self.zero_vel):
+                m.d.sync += self.vel.eq(0)
+            with m.Elif(self.advance):
                 m.d.sync += [self.vel.eq(self.vel + d2), d2.eq(d2 + d3)]
             with m.Elif(self.set_vel):
                 m.d.sync += self.vel.eq(self.vel_in)
