@@ -91,63 +91,77 @@ class StepGen(wiring.Component):
 
     def elaborate(self, platform) -> Module:
         m = Module()
+        # Implementation (the rules above, with fewer logic levels and adders per cycle):
+        #
+        # * ``ntarget = ~(slip + pos)`` replaces ``slip`` as the register, updated in lockstep
+        #   (``~pos`` on block, ``~cmd`` on a drop, -+1 with every rise), so that
+        #   ``diff = cmd + ntarget + 1`` is one carry chain and the drop needs no adder. It is
+        #   stored inverted so the chain needs no inverter in front of it.
+        # * ``due`` (``diff != 0``) is an equality test of ``cmd`` and ``~ntarget``, beside the
+        #   chain instead of after it; only the sign of ``diff`` waits for the carry.
+        # * A timer holds the raw timing value ``v`` and stands for ``max(v, 1) - 1``
+        #   (``t_high``: for ``max(v, 1)``): a value <= 1 reads as 0, so a load needs neither
+        #   the "0 acts as 1" mux nor a decrement; a timer counts down only while above 1.
         t_high = Signal(_T)
         t_space = Signal(_T)
         t_hold = Signal(_T)
         t_setup = Signal(_T)
 
-        def at_least_1(v):
-            return Mux(v == 0, 1, v)
+        def done(t):  # the timer reads 0 (t_high: 1)
+            return t[1:] == 0
 
-        # steps the command moved into an inhibited side and that were never emitted
-        slip = Signal(signed(POSITION.width))
+        # ~(slip + pos) [steps], 32-bit wrap-around; slip = 0 and pos = 0 at reset
+        ntarget = Signal(signed(POSITION.width), init=-1)
         diff = Signal(signed(POSITION.width))
         due = Signal()
+        back = Signal()  # diff < 0 (when due): the pending step is toward -
         drop = Signal()
         pending = Signal()
-        fwd = Signal()
-        dir_ok = Signal()
+        dir_ok = Signal()  # fwd == dir, valid while due
+        go = Signal()  # pending and not blocked
+        rise = Signal()
+        turn = Signal()
         m.d.comb += [
-            diff.eq(self.cmd - slip - self.pos),
-            due.eq(diff != 0),
-            fwd.eq(diff > 0),
-            drop.eq(due & Mux(fwd, self.inhibit_pos, self.inhibit_neg)),
-            pending.eq(due & ~drop),
-            dir_ok.eq(fwd == self.dir),
-            self.timing_wait.eq(pending & ~self.block & (
-                self.step | (dir_ok & (t_space != 0)) | (~dir_ok & (t_hold != 0)))),
+            diff.eq(self.cmd + ntarget + 1),
+            due.eq((self.cmd ^ ntarget) != -1),
+            back.eq(diff[-1]),
+            drop.eq(due & Mux(back, self.inhibit_neg, self.inhibit_pos)),
+            pending.eq(due & ~Mux(back, self.inhibit_neg, self.inhibit_pos)),
+            dir_ok.eq(back ^ self.dir),
+            go.eq(pending & ~self.block),
+            self.timing_wait.eq(go & (
+                self.step | Mux(dir_ok, ~done(t_space), ~done(t_hold)))),
+            rise.eq(go & ~self.step & dir_ok & done(t_space) & done(t_setup)),
+            turn.eq(go & ~self.step & ~dir_ok & done(t_hold)),
         ]
 
         # block: the datapath rebases the command on pos in this cycle, so nothing slipped
         with m.If(self.block):
-            m.d.sync += slip.eq(0)
+            m.d.sync += ntarget.eq(~self.pos)
         with m.Elif(drop):
-            m.d.sync += slip.eq(self.cmd - self.pos)
+            m.d.sync += ntarget.eq(~self.cmd)
+        with m.Elif(rise):
+            m.d.sync += ntarget.eq(ntarget + Mux(self.dir, -1, 1))
 
         with m.If(self.step):
-            with m.If(t_high <= 1):
+            with m.If(done(t_high)):
                 m.d.sync += [
                     self.step.eq(0),
-                    t_space.eq(at_least_1(self.step_space) - 1),
-                    t_hold.eq(at_least_1(self.dir_hold) - 1),
+                    t_space.eq(self.step_space),
+                    t_hold.eq(self.dir_hold),
                 ]
             with m.Else():
                 m.d.sync += t_high.eq(t_high - 1)
         with m.Else():
             for t in (t_space, t_hold, t_setup):
-                with m.If(t != 0):
+                with m.If(~done(t)):
                     m.d.sync += t.eq(t - 1)
-            with m.If(pending & ~self.block):
-                with m.If(~dir_ok):
-                    with m.If(t_hold == 0):
-                        m.d.sync += [
-                            self.dir.eq(fwd),
-                            t_setup.eq(at_least_1(self.dir_setup) - 1),
-                        ]
-                with m.Elif((t_space == 0) & (t_setup == 0)):
-                    m.d.sync += [
-                        self.step.eq(1),
-                        t_high.eq(at_least_1(self.step_len)),
-                        self.pos.eq(Mux(self.dir, self.pos + 1, self.pos - 1)),
-                    ]
+        with m.If(turn):
+            m.d.sync += [self.dir.eq(~back), t_setup.eq(self.dir_setup)]
+        with m.If(rise):
+            m.d.sync += [
+                self.step.eq(1),
+                t_high.eq(self.step_len),
+                self.pos.eq(self.pos + Mux(self.dir, 1, -1)),
+            ]
         return m
