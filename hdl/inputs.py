@@ -38,6 +38,7 @@ from amaranth.lib.wiring import In, Out
 __all__ = [
     "SYNC_STAGES",
     "ConditionedSignature",
+    "DebounceCounter",
     "Debouncer",
     "InputConditioner",
     "input_level_names",
@@ -99,8 +100,57 @@ class ConditionedSignature(wiring.Signature):
         })
 
 
+class DebounceCounter(wiring.Component):
+    """The debouncer's state, given the complement of its setting (``debounce_n = ~debounce``).
+
+    Same behaviour as :class:`Debouncer`. The run counter holds the run length *including* this
+    cycle (``count + 1``; 1 after a clear), so the acceptance test ``count + 1 >=
+    max(debounce, 1)`` is ``run >= debounce`` (``run >= 1`` makes 0 act as 1): one bare carry
+    chain, ``run + debounce_n + 1`` carries out iff ``run >= debounce``, with no adder in front
+    of it. The complement is paid once where the setting is shared.
+
+    Parameters
+    ----------
+    width : int
+        Width of the run counter and of ``debounce_n`` [bits].
+
+    Members
+    -------
+    i : In(1)
+        Synchronised level.
+    debounce_n : In(width)
+        ``~debounce``: the complemented stability setting [cycles], compared every cycle.
+    o : Out(1)
+        Accepted level, registered; resets to 0 (inactive).
+    """
+
+    def __init__(self, width: int) -> None:
+        if not isinstance(width, int) or isinstance(width, bool) or not 1 <= width <= 32:
+            raise _reject(self, f"Debounce width must be an integer in 1..32 bits, not {width!r}")
+        self._width = width
+        super().__init__({"i": In(1), "debounce_n": In(width), "o": Out(1)})
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        # Cycles the input has differed from the accepted level, this one included (if it does).
+        run = Signal(self._width, init=1)
+        reached = Signal()
+        m.d.comb += reached.eq((run + self.debounce_n + 1)[self._width])  # run >= debounce
+        with m.If((self.i == self.o) | reached):
+            m.d.sync += run.eq(1)
+        with m.Else():
+            # Cannot wrap: the clear above fires once run reaches debounce <= 2**width - 1.
+            m.d.sync += run.eq(run + 1)
+        with m.If(reached):
+            m.d.sync += self.o.eq(self.i)
+        return m
+
+
 class Debouncer(wiring.Component):
     """Accept a level change only after it has been stable for ``debounce`` cycles.
+
+    A :class:`DebounceCounter` fed with ``~debounce``; the :class:`InputConditioner` shares
+    one complemented setting between all its counters instead.
 
     Parameters
     ----------
@@ -126,20 +176,12 @@ class Debouncer(wiring.Component):
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        # Cycles the input has already differed from the accepted level before this one.
-        count = Signal(self._width)
-        # One adder and equal-width compare operands: no Verilator WIDTH warnings.
-        count_next = Signal(self._width + 1)
-        m.d.comb += count_next.eq(count + 1)
-        # count + 1 >= debounce, split at the carry so both sides have the port's width.
-        reached = count_next[self._width] | (count_next[:self._width] >= self.debounce)
-        with m.If(self.i == self.o):
-            m.d.sync += count.eq(0)
-        with m.Elif(reached):  # debounce = 0 behaves as 1: count + 1 >= 0 always holds
-            m.d.sync += [self.o.eq(self.i), count.eq(0)]
-        with m.Else():
-            # Cannot wrap: the branch above fires once count + 1 reaches debounce <= 2**width-1.
-            m.d.sync += count.eq(count_next[:self._width])
+        m.submodules.counter = counter = DebounceCounter(self._width)
+        m.d.comb += [
+            counter.i.eq(self.i),
+            counter.debounce_n.eq(~self.debounce),
+            self.o.eq(counter.o),
+        ]
         return m
 
 
@@ -208,6 +250,9 @@ class InputConditioner(wiring.Component):
         m = Module()
         n = self.n_axes
         ones = (1 << n) - 1
+        # One complemented setting for every debouncer (they share it).
+        debounce_n = Signal(self.debounce_width)
+        m.d.comb += debounce_n.eq(~self.debounce)
         # (raw pin, active_low, conditioned output, inactive raw level at reset) per group; the
         # estop polarity is the constant 1 on purpose (see the module docstring).
         groups = [
@@ -225,10 +270,10 @@ class InputConditioner(wiring.Component):
             )
             levels = []
             for bit in range(width):
-                deb = Debouncer(self.debounce_width)
+                deb = DebounceCounter(self.debounce_width)
                 m.submodules[f"debounce{index}_{bit}"] = deb
                 m.d.comb += [deb.i.eq(synced[bit] ^ _bit(active_low, bit)),
-                             deb.debounce.eq(self.debounce)]
+                             deb.debounce_n.eq(debounce_n)]
                 levels.append(deb.o)
             m.d.comb += out.eq(Cat(*levels))
         return m
