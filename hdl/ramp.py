@@ -23,20 +23,24 @@ in steps of ``J`` still adds (``J k (k-1) / 2`` for ``m = k J``; never below 0):
 
 from __future__ import annotations
 
-import itertools
-
-from amaranth import Module, Mux, Signal, signed, unsigned
+from amaranth import Cat, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
-from sw.formats import VEL_ACC
+from sw.formats import ACC_FRAC, ACCEL, JERK, VEL_ACC
 
-__all__ = ["RAMP_LATENCY", "RAMP_W", "AxisRamp", "RampPipeline"]
+__all__ = ["RAMP_ACCEL_W", "RAMP_JERK_W", "RAMP_LATENCY", "RAMP_W", "AxisRamp", "RampPipeline"]
 
 #: Width of the ramp's internal arithmetic: room for sums of velocity-sized terms.
 RAMP_W = VEL_ACC.width + 2
 #: Cycles from operands in to result out of :class:`RampPipeline`.
 RAMP_LATENCY = 6
+#: Width of :class:`RampPipeline`'s ``accel``: the 32-bit ``ACCEL`` register at ``ACC_FRAC``
+#: (the datapath feeds ``reg << 6``), so it never needs more bits.
+RAMP_ACCEL_W = ACCEL.width + ACC_FRAC - ACCEL.frac
+#: Width of :class:`RampPipeline`'s ``jerk``: the 32-bit ``JERK`` register is already at
+#: ``ACC_FRAC``.
+RAMP_JERK_W = JERK.width + ACC_FRAC - JERK.frac
 
 
 class AxisRamp(wiring.Component):
@@ -126,10 +130,30 @@ class AxisRamp(wiring.Component):
 
 
 class RampPipeline(wiring.Component):
-    """:class:`AxisRamp`'s function split into :data:`RAMP_LATENCY` register stages, so no
-    cycle holds more than two wide carry chains. Operands enter with ``in_valid`` in cycle c;
-    the result is on the outputs with ``out_valid`` in cycle ``c + RAMP_LATENCY`` (to be
-    registered at its end). One axis may enter every cycle; ``flush`` drops everything.
+    """:class:`AxisRamp`'s function split into :data:`RAMP_LATENCY` register stages. Operands
+    enter with ``in_valid`` in cycle c; the result is on the outputs with ``out_valid`` in cycle
+    ``c + RAMP_LATENCY`` (to be registered at its end). One axis may enter every cycle;
+    ``flush`` drops everything.
+
+    Every output comes straight from a stage-6 flip-flop: the velocity add happens before that
+    register, so the consumer's logic starts at a flip-flop. Each operand is carried only as
+    far as the last stage that reads it, and no cycle holds more than one carry chain in
+    series with a few LUT levels:
+
+    ====  ==================================================================================
+    1     the operands as they came
+    2     direction ``neg``, distance ``r = |target - v|``, ``ms = ±a`` toward the target,
+          ``A - J``
+    3     ``up = ms + J``, ``dn = ms - J``, ``bm = brake + ms``; ``r`` against ``A``, ``J``, 0;
+          ``up <= A``
+    4     every branch of the rule but "raise" resolved (its step amount, new ``a`` and
+          ``brake``, snap); ``d = r - bm`` for the raise test
+    5     raise or not (``d >= up``, i.e. ``r >= up + brake + ms``) picks the result; amount
+          and new ``a`` in one's complement when ``neg``
+    6     ``vel_next = v ± amount``, ``a_next = ±m``, ``brake_next``, ``vel_next_zero``
+    ====  ==================================================================================
+
+    Snap (``v' = target``) is folded into the amount: ``v + sign * r == target``.
 
     Members
     -------
@@ -137,108 +161,204 @@ class RampPipeline(wiring.Component):
         Operands valid; stop-mode tag carried along.
     in_axis : In(4)
         Axis tag carried along.
-    vel, target, accel, jerk, a, brake : In
+    vel, target, a, brake : In
         As :class:`AxisRamp`.
+    accel : In(unsigned(RAMP_ACCEL_W))
+        As :class:`AxisRamp`, but only :data:`RAMP_ACCEL_W` bits wide: the datapath feeds
+        a 32-bit ``ACCEL`` register shifted to ``ACC_FRAC`` (``reg << 6``).
+    jerk : In(unsigned(RAMP_JERK_W))
+        As :class:`AxisRamp`, but only :data:`RAMP_JERK_W` bits wide: the 32-bit ``JERK``
+        register as it is.
     flush : In(1)
         Invalidate every stage.
     out_valid, out_stop, out_axis : Out
         The tags of the result on the outputs.
     vel_next, a_next, brake_next : Out
         As :class:`AxisRamp`.
+    vel_next_zero : Out(1)
+        ``vel_next == 0``, from its own stage-6 flip-flop (no compare after the outputs).
     """
 
     def __init__(self) -> None:
         super().__init__({
             "in_valid": In(1), "in_stop": In(1), "in_axis": In(4),
             "vel": In(signed(VEL_ACC.width)), "target": In(signed(VEL_ACC.width)),
-            "accel": In(unsigned(VEL_ACC.width)), "jerk": In(unsigned(VEL_ACC.width)),
+            "accel": In(unsigned(RAMP_ACCEL_W)), "jerk": In(unsigned(RAMP_JERK_W)),
             "a": In(signed(RAMP_W)), "brake": In(unsigned(RAMP_W)),
             "flush": In(1),
             "out_valid": Out(1), "out_stop": Out(1), "out_axis": Out(4),
             "vel_next": Out(signed(VEL_ACC.width)),
             "a_next": Out(signed(RAMP_W)), "brake_next": Out(unsigned(RAMP_W)),
+            "vel_next_zero": Out(1),
         })
 
     def elaborate(self, platform) -> Module:
         m = Module()
-        W = RAMP_W + 2
-        # tags and pass-through operands, one set per stage 1..6
-        stages = []
-        for k in range(1, RAMP_LATENCY + 1):
-            stages.append({
-                "ok": Signal(name=f"ok{k}"), "stop": Signal(name=f"stop{k}"),
-                "axis": Signal(4, name=f"axis{k}"),
-                "v": Signal(signed(VEL_ACC.width), name=f"v{k}"),
-                "t": Signal(signed(VEL_ACC.width), name=f"t{k}"),
-                "A": Signal(unsigned(VEL_ACC.width), name=f"A{k}"),
-                "J": Signal(unsigned(VEL_ACC.width), name=f"J{k}"),
-                "a": Signal(signed(RAMP_W), name=f"a{k}"),
-                "b": Signal(unsigned(RAMP_W), name=f"b{k}"),
-            })
-        s1, s2, s3, s4, s5, s6 = stages
-        m.d.sync += [s1["ok"].eq(self.in_valid & ~self.flush), s1["stop"].eq(self.in_stop),
-                     s1["axis"].eq(self.in_axis), s1["v"].eq(self.vel), s1["t"].eq(self.target),
-                     s1["A"].eq(self.accel), s1["J"].eq(self.jerk), s1["a"].eq(self.a),
-                     s1["b"].eq(self.brake)]
-        for prev, nxt in itertools.pairwise(stages):
-            for key in prev:
-                m.d.sync += nxt[key].eq(prev[key])
-            m.d.sync += nxt["ok"].eq(prev["ok"] & ~self.flush)
+        VW = VEL_ACC.width
+        # Value ranges behind the widths (VW = 46, RAMP_W = 48; the ports bound the operands):
+        # |r| <= 2**46 - 1; ms = ±a in [-(2**47 - 1), 2**47] -> 49 bits signed; up = ms + J and
+        # dn = ms - J stay within ±(2**47 + 2**32) -> 49 bits; bm = brake + ms < 1.5 * 2**48 ->
+        # 50 bits; bdn = brake - dn < 2**48 + 2**47 + 2**32 -> 50 bits.
+        MW = RAMP_W + 1
+        # The outputs are the low VW / RAMP_W bits of exact integer results (as before), and
+        # + and ^ commute with that truncation: the step amount needs only VW bits and the new
+        # ``a`` RAMP_W bits once the decisions (made on full-width values) are taken.
 
-        # stage 1 -> 2: difference and the negated acceleration
-        dv2, na2 = Signal(signed(W)), Signal(signed(W))
-        m.d.sync += [dv2.eq(s1["t"] - s1["v"]), na2.eq(-s1["a"])]
-        # 2 -> 3: direction, distance, acceleration toward the target
-        neg3, r3, ms3 = Signal(), Signal(unsigned(W)), Signal(signed(W))
-        m.d.sync += [neg3.eq(dv2 < 0), r3.eq(Mux(dv2 < 0, -dv2, dv2)),
-                     ms3.eq(Mux(dv2 < 0, na2, s2["a"]))]
-        # 3 -> 4: the two partial sums
-        neg4, r4, ms4 = Signal(), Signal(unsigned(W)), Signal(signed(W))
-        up4, bm4 = Signal(signed(W)), Signal(signed(W))
-        m.d.sync += [neg4.eq(neg3), r4.eq(r3), ms4.eq(ms3),
-                     up4.eq(ms3 + s3["J"]), bm4.eq(s3["b"] + ms3)]
-        # 4 -> 5: the S-curve decision
-        J4, A4 = s4["J"], s4["A"]
-        neg5, r5, bm5, m5 = Signal(), Signal(unsigned(W)), Signal(signed(W)), Signal(signed(W))
-        br5 = Signal(3)  # 0: r == 0 or away, 1: up, 2: hold, 3: down
-        trap5, tsnap5, rltj5 = Signal(), Signal(), Signal()
-        m.d.sync += [neg5.eq(neg4), r5.eq(r4), bm5.eq(bm4), trap5.eq(J4 == 0),
-                     tsnap5.eq((A4 == 0) | (r4 <= A4)), rltj5.eq(r4 < J4)]
-        with m.If(r4 == 0):
-            m.d.sync += [m5.eq(0), br5.eq(0)]
-        with m.Elif(ms4 < 0):
-            m.d.sync += [m5.eq(Mux(up4 > 0, 0, up4)), br5.eq(0)]
-        with m.Elif((up4 <= A4) & (r4 >= up4 + bm4)):
-            m.d.sync += [m5.eq(up4), br5.eq(1)]
-        with m.Elif(r4 >= bm4):
-            m.d.sync += [m5.eq(ms4), br5.eq(2)]
-        with m.Else():
-            m.d.sync += [m5.eq(Mux(ms4 >= J4, ms4 - J4, 0)), br5.eq(3)]
-        # 5 -> 6: new brake, step amount, snap
-        neg6, m6, bn6 = Signal(), Signal(signed(W)), Signal(unsigned(W))
-        amt6, snap6, trap6 = Signal(signed(W)), Signal(), Signal()
-        b5 = s5["b"]
-        amount = Signal(signed(W))
-        m.d.comb += amount.eq(Mux(trap5, s5["A"], Mux(m5 == 0, Mux(rltj5, r5, s5["J"]), m5)))
-        m.d.sync += [neg6.eq(neg5), m6.eq(m5), trap6.eq(trap5), amt6.eq(amount),
-                     snap6.eq(Mux(trap5, tsnap5, (r5 == 0) | ((amount >= 0) & (amount >= r5))))]
-        with m.Switch(br5):
-            with m.Case(1):
-                m.d.sync += bn6.eq(bm5)
-            with m.Case(2):
-                m.d.sync += bn6.eq(b5)
-            with m.Case(3):
-                m.d.sync += bn6.eq(Mux(b5 > m5, b5 - m5, 0))
-            with m.Default():
-                m.d.sync += bn6.eq(0)
-        # stage 6 outputs
-        m.d.comb += [
-            self.out_valid.eq(s6["ok"] & ~self.flush), self.out_stop.eq(s6["stop"]),
-            self.out_axis.eq(s6["axis"]),
-            self.vel_next.eq(Mux(snap6, s6["t"], s6["v"] + Mux(neg6, -amt6, amt6))),
+        # tags, one set per stage 1..6
+        ok = [Signal(name=f"ok{k}") for k in range(1, RAMP_LATENCY + 1)]
+        stop = [Signal(name=f"stop{k}") for k in range(1, RAMP_LATENCY + 1)]
+        axis = [Signal(4, name=f"axis{k}") for k in range(1, RAMP_LATENCY + 1)]
+        m.d.sync += [ok[0].eq(self.in_valid & ~self.flush), stop[0].eq(self.in_stop),
+                     axis[0].eq(self.in_axis)]
+        for k in range(1, RAMP_LATENCY):
+            m.d.sync += [ok[k].eq(ok[k - 1] & ~self.flush), stop[k].eq(stop[k - 1]),
+                         axis[k].eq(axis[k - 1])]
+        # the velocity rides to stage 5, where the final add reads it
+        v = [Signal(signed(VW), name=f"v{k}") for k in range(1, 6)]
+        m.d.sync += v[0].eq(self.vel)
+        m.d.sync += [v[k].eq(v[k - 1]) for k in range(1, 5)]
+        neg = [Signal(name=f"neg{k}") for k in range(2, 6)]  # neg[0] is stage 2
+        m.d.sync += [neg[k].eq(neg[k - 1]) for k in range(1, 4)]
+
+        # stage 1: the operands as they came (the datapath's operand mux ends here)
+        t1 = Signal(signed(VW))
+        A1 = Signal(RAMP_ACCEL_W)
+        J1 = Signal(RAMP_JERK_W)
+        a1 = Signal(signed(RAMP_W))
+        b1 = Signal(RAMP_W)
+        m.d.sync += [t1.eq(self.target), A1.eq(self.accel), J1.eq(self.jerk), a1.eq(self.a),
+                     b1.eq(self.brake)]
+
+        # 1 -> 2: both differences side by side, so |dv| is a mux and not a negation after
+        # the subtraction
+        dv = Signal(signed(VW + 1))
+        m.d.comb += dv.eq(t1 - v[0])
+        r2 = Signal(VW)
+        ms2 = Signal(signed(MW))
+        AJ2 = Signal(signed(RAMP_ACCEL_W + 1))  # up <= A  <=>  ms <= A - J
+        A2, J2, b2 = Signal(RAMP_ACCEL_W), Signal(RAMP_JERK_W), Signal(RAMP_W)
+        trap2, A0_2, az2, bz2 = Signal(), Signal(), Signal(), Signal()
+        m.d.sync += [
+            neg[0].eq(dv < 0), r2.eq(Mux(dv < 0, v[0] - t1, dv)),
+            ms2.eq(Mux(dv < 0, -a1, a1)), AJ2.eq(A1 - J1),
+            A2.eq(A1), J2.eq(J1), b2.eq(b1),
+            trap2.eq(J1 == 0), A0_2.eq(A1 == 0), az2.eq(a1 == 0), bz2.eq(b1 == 0),
         ]
-        with m.If(trap6):
-            m.d.comb += [self.a_next.eq(s6["a"]), self.brake_next.eq(s6["b"])]
-        with m.Elif(~snap6):
-            m.d.comb += [self.a_next.eq(Mux(neg6, -m6, m6)), self.brake_next.eq(bn6)]
+
+        # 2 -> 3: candidate accelerations (toward the target), r against the limits
+        r3, ms3, up3, dn3 = Signal(VW), Signal(signed(MW)), Signal(signed(MW)), Signal(signed(MW))
+        bm3 = Signal(signed(MW + 1))
+        b3 = Signal(RAMP_W)
+        alt3 = Signal(RAMP_ACCEL_W)  # the amount when not snapping: A (trapezoid), J (creep)
+        trap3, A0_3, az3, bz3 = Signal(), Signal(), Signal(), Signal()
+        r0_3, rleA3, rleJ3, upleA3 = Signal(), Signal(), Signal(), Signal()
+        m.d.sync += [
+            r3.eq(r2), ms3.eq(ms2), b3.eq(b2),
+            up3.eq(ms2 + J2), dn3.eq(ms2 - J2), bm3.eq(b2 + ms2),
+            alt3.eq(Mux(trap2, A2, J2)),
+            trap3.eq(trap2), A0_3.eq(A0_2), az3.eq(az2), bz3.eq(bz2),
+            r0_3.eq(r2 == 0), rleA3.eq(r2 <= A2), rleJ3.eq(r2 <= J2), upleA3.eq(ms2 <= AJ2),
+        ]
+
+        # 3 -> 4: resolve every branch but "raise". With r = 0, away = ms < 0, hold = r >= bm:
+        #   away:  m' = min(up, 0); it creeps (min(r, J)) when up >= 0 and then snaps iff r <= J
+        #   hold:  m' = ms; creeps iff ms == 0 (a == 0); else snaps iff ms >= r, which with
+        #          r >= ms + brake means brake == 0 and r == bm
+        #   down:  m' = max(dn, 0); snaps iff dn >= r (dn > 0), else creeps
+        #   raise: m' = up > 0; r >= up + bm >= up, so it snaps iff bm == 0 and r == up, and
+        #          then r == up: the amount is up either way
+        # A creep that does not snap has r > J, so its amount is J (alt3); a snap's is r.
+        away, upneg, hold = Signal(), Signal(), Signal()
+        dnpos, dnger, req = Signal(), Signal(), Signal()
+        d = Signal(signed(MW + 2))
+        bdn = Signal(signed(MW + 1))
+        m.d.comb += [
+            away.eq(ms3 < 0), upneg.eq(up3 < 0),
+            d.eq(r3 - bm3), hold.eq(d >= 0), req.eq(r3 == bm3),
+            dnpos.eq(dn3 > 0), dnger.eq(dn3 >= r3), bdn.eq(b3 - dn3),
+        ]
+        down = Signal()
+        snap_fb, creep_fb, zero_fb = Signal(), Signal(), Signal()
+        m.d.comb += down.eq(~trap3 & ~r0_3 & ~away & ~hold)
+        with m.If(trap3):
+            m.d.comb += [snap_fb.eq(A0_3 | rleA3), creep_fb.eq(1)]
+        with m.Elif(r0_3):
+            m.d.comb += snap_fb.eq(1)
+        with m.Elif(away):
+            m.d.comb += [snap_fb.eq(~upneg & rleJ3), creep_fb.eq(~upneg)]
+        with m.Elif(hold):
+            m.d.comb += [snap_fb.eq((az3 & rleJ3) | (bz3 & req)), creep_fb.eq(az3)]
+        with m.Else():
+            m.d.comb += [snap_fb.eq(Mux(dnpos, dnger, rleJ3)), creep_fb.eq(~dnpos)]
+        m.d.comb += zero_fb.eq(~trap3 & (snap_fb | (away & ~upneg) | (down & ~dnpos)))
+        amt_fb4 = Signal(VW)  # step amount toward the target, mod 2**VW
+        mx_fb4 = Signal(RAMP_W)  # m' toward the target, mod 2**RAMP_W (trapezoid: ms, so a' = a)
+        bn_fb4 = Signal(RAMP_W)
+        with m.If(snap_fb):
+            m.d.sync += amt_fb4.eq(r3)
+        with m.Elif(creep_fb):
+            m.d.sync += amt_fb4.eq(alt3)
+        with m.Elif(away):
+            m.d.sync += amt_fb4.eq(up3)
+        with m.Elif(hold):
+            m.d.sync += amt_fb4.eq(ms3)
+        with m.Else():
+            m.d.sync += amt_fb4.eq(dn3)
+        m.d.sync += mx_fb4.eq(Mux(trap3 | (~away & hold), ms3, Mux(away, up3, dn3)))
+        with m.If((~trap3 & (snap_fb | r0_3 | away)) | (down & dnpos & (bdn < 0))):
+            m.d.sync += bn_fb4.eq(0)
+        with m.Elif(down & dnpos):
+            m.d.sync += bn_fb4.eq(bdn)
+        with m.Else():
+            m.d.sync += bn_fb4.eq(b3)
+        # the raise branch
+        up4 = Signal(signed(MW))
+        d4 = Signal(VW)  # d >= 0 whenever raise is a candidate, and d <= r
+        snap_up4, cand_up4, zero_fb4 = Signal(), Signal(), Signal()
+        bn_up4 = Signal(RAMP_W)
+        m.d.sync += [
+            up4.eq(up3), d4.eq(d), zero_fb4.eq(zero_fb),
+            snap_up4.eq((bm3 == 0) & (r3 == up3)),
+            # up > 0 here, so r >= up + bm implies hold (d >= 0)
+            cand_up4.eq(~trap3 & ~r0_3 & ~away & hold & upleA3),
+            bn_up4.eq(Mux((bm3 == 0) & (r3 == up3), 0, bm3)),
+        ]
+
+        # 4 -> 5: raise iff r >= up + bm, i.e. d >= up. Amount and m' leave in one's
+        # complement when neg (x ^ -1 = -x - 1), the +1 rides the carry-in of the next add.
+        raise_ = Signal()
+        m.d.comb += raise_.eq(cand_up4 & (d4 >= up4))
+        nv = Signal(VW)
+        na = Signal(RAMP_W)
+        m.d.comb += [nv.eq(-neg[2]), na.eq(-neg[2])]  # all ones when neg
+        amtx5, mx5, bn5 = Signal(VW), Signal(RAMP_W), Signal(RAMP_W)
+        zero5 = Signal()
+        m.d.sync += [
+            amtx5.eq(Mux(raise_, up4, amt_fb4) ^ nv),
+            mx5.eq(Mux(raise_, up4, mx_fb4) ^ na),
+            zero5.eq(Mux(raise_, snap_up4, zero_fb4)),
+            bn5.eq(Mux(raise_, bn_up4, bn_fb4)),
+        ]
+
+        # 5 -> 6: v + sign * amount = v + amtx5 + neg; a' = sign * m' = mx5 + neg. The sum's
+        # zero test needs no carry chain: x + y + c == 0 (mod 2**n) iff bit 0 of x ^ y is c
+        # and every higher bit i of x ^ y equals bit i-1 of x | y (the carry into bit i).
+        vel6, an6, bn6 = Signal(signed(VW)), Signal(signed(RAMP_W)), Signal(RAMP_W)
+        vz6 = Signal(init=1)  # matches vel6 == 0 out of reset too
+        n5 = neg[3]
+        s = Signal(VW + 1)
+        m.d.comb += s.eq(Cat(n5, v[4]) + Cat(n5, amtx5))
+        m.d.sync += [
+            vel6.eq(s[1:]),
+            vz6.eq((v[4].as_unsigned() ^ amtx5) == Cat(n5, (v[4].as_unsigned() | amtx5)[:-1])),
+            an6.eq(Mux(zero5, 0, mx5 + n5)),
+            bn6.eq(bn5),
+        ]
+
+        m.d.comb += [
+            self.out_valid.eq(ok[-1] & ~self.flush), self.out_stop.eq(stop[-1]),
+            self.out_axis.eq(axis[-1]),
+            self.vel_next.eq(vel6), self.vel_next_zero.eq(vz6),
+            self.a_next.eq(an6), self.brake_next.eq(bn6),
+        ]
         return m
