@@ -66,21 +66,23 @@ class Watchdog(wiring.Component):
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        # Cycles since the last kick, minus one; frozen once expired so it cannot wrap.
-        count = Signal(self.period_width)
-        # One adder and equal-width compare operands: no Verilator WIDTH warnings.
-        count_next = Signal(self.period_width + 1)
-        m.d.comb += count_next.eq(count + 1)
-        # count + 1 >= period, split at the carry so both sides have the port's width.
-        reached = count_next[self.period_width] | (count_next[:self.period_width] >= self.period)
+        # ~(cycles since the last kick) [cycles], 1 right after a kick; frozen once expired so
+        # it cannot wrap. Held complemented so that the deadline test needs neither an adder
+        # nor an inverter in front of its carry chain (see ``reached``). Loaded by every kick
+        # and read only while armed, so its reset value is never seen: 0, which an iCE40
+        # flip-flop powers up to without inverters.
+        since_n = Signal(self.period_width)
+        kicked = ~1 % (1 << self.period_width)
+        # since >= period, i.e. period + ~since carries out of the port's width iff it does not.
+        reached = ~(self.period + since_n)[self.period_width]
         with m.If(~self.period.any()):
-            m.d.sync += [self.armed.eq(0), self.expired.eq(0), count.eq(0)]
+            m.d.sync += [self.armed.eq(0), self.expired.eq(0)]
         with m.Elif(self.kick):
-            m.d.sync += [self.armed.eq(1), self.expired.eq(0), count.eq(0)]
+            m.d.sync += [self.armed.eq(1), self.expired.eq(0), since_n.eq(kicked)]
         with m.Elif(self.armed & ~self.expired):
-            # Expire on the edge that ends cycle k + P (count = P - 1 there).
+            # Expire on the edge that ends cycle k + P (since = P there).
             with m.If(reached):
                 m.d.sync += self.expired.eq(1)
             with m.Else():
-                m.d.sync += count.eq(count_next[:self.period_width])
+                m.d.sync += since_n.eq(since_n - 1)
         return m
