@@ -16,6 +16,8 @@ from sw.regmap import REGMAP, Access, Field, Register, RegisterMap
 
 __all__ = ["CSRBank", "CSRSignature", "min_addr_width"]
 
+_BLOCK_BITS = 5  # word-address bits inside one block (sw.regmap.AXIS_STRIDE = 32 words)
+
 
 class CSRSignature(wiring.Signature):
     """The CSR bus, from the initiator's point of view (as ``amaranth_soc.csr.Signature``).
@@ -173,8 +175,7 @@ class CSRBank(wiring.Component):
     def elaborate(self, platform: object) -> Module:
         m = Module()
         bus = self.bus
-        bm = Signal(32)  # byte enables widened to bits
-        m.d.comb += bm.eq(Cat(*(bus.w_mask[i].replicate(8) for i in range(4))))
+        regs = list(self.regmap)
 
         # Holding registers of the 64-bit pairs.
         shadow_hi: dict[str, Signal] = {}
@@ -187,99 +188,123 @@ class CSRBank(wiring.Component):
                 pending_lo[wide.name] = Signal(32, init=wide.lo.reset,
                                                name=f"{wide.name.lower()}_pending_lo")
 
-        # Address decode once per register; the storage logic below uses plain Ifs on these
-        # (not a Switch per signal) so the Verilog has no incomplete case statements.
-        sel_vec = Signal(len(self.regmap))  # one-hot: the register at bus.addr
-        with m.Switch(bus.addr):
-            for i, reg in enumerate(self.regmap):
-                with m.Case(reg.offset // 4):
-                    m.d.comb += sel_vec.eq(1 << i)
-            with m.Default():
-                m.d.comb += sel_vec.eq(0)
-        sel = {reg.name: sel_vec[i] for i, reg in enumerate(self.regmap)}
-        writable = Signal()
-        m.d.comb += writable.eq(Cat(*(sel[r.name] for r in self.regmap if r.writable)).any())
+        # --- address decode --------------------------------------------------------------
+        # Shared, not one comparator per register: the word address splits into a block
+        # (the global block, one per axis) and an offset inside it, each decoded once to
+        # one-hot; a register's select is then one AND of the two.
+        off_bits = min(_BLOCK_BITS, self.addr_width)
+        offset, block = bus.addr[:off_bits], bus.addr[off_bits:]
+        words = {reg.name: reg.offset // 4 for reg in regs}
+        off_hot = {o: Signal(name=f"off_is_{o}")
+                   for o in sorted({w & ((1 << off_bits) - 1) for w in words.values()})}
+        blk_hot = {b: Signal(name=f"block_is_{b}")
+                   for b in sorted({w >> off_bits for w in words.values()})}
+        m.d.comb += [s.eq(offset == o) for o, s in off_hot.items()]
+        m.d.comb += [s.eq(block == b) if len(block) else s.eq(1) for b, s in blk_hot.items()]
+        sel = {}
+        for reg in regs:
+            w = words[reg.name]
+            s = sel[reg.name] = Signal(name=f"{reg.name.lower()}_sel")
+            m.d.comb += s.eq(blk_hot[w >> off_bits] & off_hot[w & ((1 << off_bits) - 1)])
+        mapped, writable = Signal(), Signal()
+        m.d.comb += [
+            mapped.eq(Cat(*sel.values()).any()),
+            writable.eq(Cat(*(sel[r.name] for r in regs if r.writable)).any()),
+        ]
+        wd = Signal(32)  # the written data with disabled bytes zeroed (strobes, W1C clears)
+        m.d.comb += wd.eq(bus.w_data & Cat(*(bus.w_mask[i].replicate(8) for i in range(4))))
 
-        # Strobes and W1C flags act on every cycle (pulses end, set inputs), outside the If.
-        for reg in self.regmap:
-            if reg.wide is not None:
-                continue
-            group = self.port(reg.name)
-            ws = [f for f in reg.fields if reg.field_access(f) is Access.WS]
-            w1c = [f for f in reg.fields if reg.field_access(f) is Access.W1C]
-            if not ws and not w1c:
-                continue
-            hit = Signal(name=f"{reg.name.lower()}_w_hit")
-            m.d.comb += hit.eq(bus.w_stb & sel[reg.name])
-            if ws:
-                m.d.sync += group.stb.eq(hit & (bus.w_mask != 0))
-                for f in ws:
-                    sl = slice(f.offset, f.offset + f.width)
-                    m.d.sync += getattr(group, f.name).eq(Mux(hit, (bus.w_data & bm)[sl], 0))
-            for f in w1c:
-                sl = slice(f.offset, f.offset + f.width)
-                clear = Mux(hit, (bus.w_data & bm)[sl], 0)
-                m.d.sync += getattr(group, f.name + "_clr").eq(clear)
-                if reg.name not in self.external_w1c:
-                    level = getattr(group, f.name)
-                    m.d.sync += level.eq((level & ~clear) | getattr(group, f.name + "_set"))
-
-        # Reads: data and error registered, so they are valid the cycle after r_stb and hold.
+        # --- reads -----------------------------------------------------------------------
+        # One AND-OR per data bit over only the registers that have a non-constant bit there
+        # (unused bits and strobe fields cost nothing); registered on r_stb, so the data is
+        # valid the cycle after it and holds. An unmapped address selects nothing: reads 0.
+        terms: list[list[object]] = [[] for _ in range(32)]
+        for reg in regs:
+            for bit, value in self._read_bits(reg, shadow_hi):
+                terms[bit].append(sel[reg.name] & value)
+        r_next = Signal(32)
+        m.d.comb += r_next.eq(Cat(*(Cat(*t).any() if t else Const(0, 1) for t in terms)))
         with m.If(bus.r_stb):
-            m.d.sync += bus.r_err.eq(0)
-            with m.Switch(bus.addr):
-                for reg in self.regmap:
-                    with m.Case(reg.offset // 4):
-                        m.d.sync += bus.r_data.eq(self._read_word(reg, shadow_hi))
-                with m.Default():
-                    m.d.sync += [bus.r_data.eq(0), bus.r_err.eq(1)]
+            m.d.sync += [bus.r_data.eq(r_next), bus.r_err.eq(~mapped)]
         for wide in self.regmap.wide.values():
             if wide.access is Access.R:  # reading LO latches HI: an atomic 64-bit read
                 with m.If(bus.r_stb & sel[wide.lo.name]):
                     m.d.sync += shadow_hi[wide.name].eq(self.port(wide.name).value[32:])
 
-        # Writes: RW storage (read-modify-write of the enabled bytes); errors change nothing.
+        # --- writes ----------------------------------------------------------------------
         with m.If(bus.w_stb):
             m.d.sync += bus.w_err.eq(~writable)
-        for reg in self.regmap:
-            with m.If(bus.w_stb & sel[reg.name]):
-                self._write_rw(m, reg, bm, pending_lo)
+        for reg in regs:
+            hit = Signal(name=f"{reg.name.lower()}_w_hit")
+            m.d.comb += hit.eq(bus.w_stb & sel[reg.name])
+            self._write_rw(m, reg, hit, pending_lo)
+            if reg.wide is None:
+                self._strobes_and_flags(m, reg, hit, wd)
         return m
 
-    def _read_word(self, reg: Register, shadow_hi: dict[str, Signal]) -> object:
+    def _read_bits(
+        self, reg: Register, shadow_hi: dict[str, Signal]
+    ) -> list[tuple[int, object]]:
+        """(bit, value) of every readable bit of ``reg``'s word; strobe fields read 0."""
         if reg.wide is not None:
             wide = self.regmap.wide[reg.wide]
             value = self.port(reg.wide).value.as_unsigned()
             if wide.access is not Access.R:
-                return value[32 * reg.half:32 * reg.half + 32]
-            return value[:32] if reg.half == 0 else shadow_hi[reg.wide]
-        word = Const(0, 32)
+                word = value[32 * reg.half:32 * reg.half + 32]
+            else:
+                word = value[:32] if reg.half == 0 else shadow_hi[reg.wide]
+            return [(i, word[i]) for i in range(32)]
         group = self.port(reg.name)
+        bits = []
         for f in reg.fields:
             if reg.field_access(f) is Access.WS:
-                continue  # strobes read 0
-            word = word | (getattr(group, f.name).as_unsigned() << f.offset)
-        return word[:32]
+                continue
+            v = getattr(group, f.name).as_unsigned()
+            bits += [(f.offset + i, v[i]) for i in range(f.width) if f.offset + i < 32]
+        return bits
 
     def _write_rw(
-        self, m: Module, reg: Register, bm: Signal, pending_lo: dict[str, Signal]
+        self, m: Module, reg: Register, hit: Signal, pending_lo: dict[str, Signal]
     ) -> None:
+        """RW storage: a flip-flop enable per written byte, no read-modify-write."""
         bus = self.bus
+
+        def store(q: object, lo: int, hi: int, shift: int = 0) -> None:
+            # Bits lo..hi-1 of the bus word into q[lo - shift ...], one If per enabled byte.
+            for k in range(lo // 8, (hi + 7) // 8):
+                a, b = max(lo, 8 * k), min(hi, 8 * k + 8)
+                with m.If(hit & bus.w_mask[k]):
+                    m.d.sync += q[a - shift:b - shift].eq(bus.w_data[a:b])
+
         if reg.wide is not None:
             if reg.access is not Access.RW:
                 return
-            port = self.port(reg.wide).value
             if reg.half == 0:
-                pend = pending_lo[reg.wide]
-                m.d.sync += pend.eq((pend & ~bm) | (bus.w_data & bm))
+                store(pending_lo[reg.wide], 0, 32)
             else:
-                hi = port.as_unsigned()[32:]
-                m.d.sync += port.eq(Cat(pending_lo[reg.wide], (hi & ~bm) | (bus.w_data & bm)))
+                port = self.port(reg.wide).value
+                with m.If(hit):  # HI commits the held LO, whatever its own byte enables
+                    m.d.sync += port[:32].eq(pending_lo[reg.wide])
+                store(port[32:], 0, 32)
             return
         group = self.port(reg.name)
         for f in reg.fields:
-            if reg.field_access(f) is not Access.RW:
-                continue
-            sl = slice(f.offset, f.offset + f.width)
-            q = getattr(group, f.name)
-            m.d.sync += q.eq((q.as_unsigned() & ~bm[sl]) | (bus.w_data[sl] & bm[sl]))
+            if reg.field_access(f) is Access.RW:
+                store(getattr(group, f.name), f.offset, f.offset + f.width, f.offset)
+
+    def _strobes_and_flags(self, m: Module, reg: Register, hit: Signal, wd: Signal) -> None:
+        """Strobes and W1C flags act on every cycle (pulses end, set inputs), not only on hit."""
+        group = self.port(reg.name)
+        ws = [f for f in reg.fields if reg.field_access(f) is Access.WS]
+        w1c = [f for f in reg.fields if reg.field_access(f) is Access.W1C]
+        if ws:
+            m.d.sync += group.stb.eq(hit & (self.bus.w_mask != 0))
+            for f in ws:
+                m.d.sync += getattr(group, f.name).eq(
+                    Mux(hit, wd[f.offset:f.offset + f.width], 0))
+        for f in w1c:
+            clear = Mux(hit, wd[f.offset:f.offset + f.width], 0)
+            m.d.sync += getattr(group, f.name + "_clr").eq(clear)
+            if reg.name not in self.external_w1c:
+                level = getattr(group, f.name)
+                m.d.sync += level.eq((level & ~clear) | getattr(group, f.name + "_set"))
