@@ -102,10 +102,15 @@ class StepGen(wiring.Component):
         # * A timer holds the raw timing value ``v`` and stands for ``max(v, 1) - 1``
         #   (``t_high``: for ``max(v, 1)``): a value <= 1 reads as 0, so a load needs neither
         #   the "0 acts as 1" mux nor a decrement; a timer counts down only while above 1.
-        t_high = Signal(_T)
-        t_space = Signal(_T)
-        t_hold = Signal(_T)
-        t_setup = Signal(_T)
+        # * Timers whose values are never needed at the same time share a register:
+        #   ``t_pulse`` is ``t_high`` while ``step`` is high and ``t_space`` while it is low
+        #   (``t_space`` is only read and counted while low and is reloaded at every fall);
+        #   ``t_dir`` is ``t_setup`` after a ``dir`` change (``setup``) and ``t_hold`` after a
+        #   fall (``t_setup`` is 0 from the rise it allowed until the next change, and
+        #   ``t_hold`` is 0 from the change it allowed until the next fall).
+        t_pulse = Signal(_T)
+        t_dir = Signal(_T)
+        setup = Signal()  # t_dir holds t_setup (else t_hold)
 
         def done(t):  # the timer reads 0 (t_high: 1)
             return t[1:] == 0
@@ -121,6 +126,9 @@ class StepGen(wiring.Component):
         go = Signal()  # pending and not blocked
         rise = Signal()
         turn = Signal()
+        fall = Signal()
+        hold_done = Signal()  # t_hold == 0
+        setup_done = Signal()  # t_setup == 0
         m.d.comb += [
             diff.eq(self.cmd + ntarget + 1),
             due.eq((self.cmd ^ ntarget) != -1),
@@ -129,10 +137,12 @@ class StepGen(wiring.Component):
             pending.eq(due & ~Mux(back, self.inhibit_neg, self.inhibit_pos)),
             dir_ok.eq(back ^ self.dir),
             go.eq(pending & ~self.block),
-            self.timing_wait.eq(go & (
-                self.step | Mux(dir_ok, ~done(t_space), ~done(t_hold)))),
-            rise.eq(go & ~self.step & dir_ok & done(t_space) & done(t_setup)),
-            turn.eq(go & ~self.step & ~dir_ok & done(t_hold)),
+            hold_done.eq(setup | done(t_dir)),
+            setup_done.eq(~setup | done(t_dir)),
+            self.timing_wait.eq(go & (self.step | Mux(dir_ok, ~done(t_pulse), ~hold_done))),
+            rise.eq(go & ~self.step & dir_ok & done(t_pulse) & setup_done),
+            turn.eq(go & ~self.step & ~dir_ok & hold_done),
+            fall.eq(self.step & done(t_pulse)),
         ]
 
         # block: the datapath rebases the command on pos in this cycle, so nothing slipped
@@ -143,25 +153,21 @@ class StepGen(wiring.Component):
         with m.Elif(rise):
             m.d.sync += ntarget.eq(ntarget + Mux(self.dir, -1, 1))
 
-        with m.If(self.step):
-            with m.If(done(t_high)):
-                m.d.sync += [
-                    self.step.eq(0),
-                    t_space.eq(self.step_space),
-                    t_hold.eq(self.dir_hold),
-                ]
-            with m.Else():
-                m.d.sync += t_high.eq(t_high - 1)
-        with m.Else():
-            for t in (t_space, t_hold, t_setup):
-                with m.If(~done(t)):
-                    m.d.sync += t.eq(t - 1)
-        with m.If(turn):
-            m.d.sync += [self.dir.eq(~back), t_setup.eq(self.dir_setup)]
         with m.If(rise):
             m.d.sync += [
                 self.step.eq(1),
-                t_high.eq(self.step_len),
+                t_pulse.eq(self.step_len),
                 self.pos.eq(self.pos + Mux(self.dir, 1, -1)),
             ]
+        with m.Elif(fall):
+            m.d.sync += [self.step.eq(0), t_pulse.eq(self.step_space)]
+        with m.Elif(~done(t_pulse)):  # t_high while high, t_space while low
+            m.d.sync += t_pulse.eq(t_pulse - 1)
+
+        with m.If(turn):
+            m.d.sync += [self.dir.eq(~back), t_dir.eq(self.dir_setup), setup.eq(1)]
+        with m.Elif(fall):
+            m.d.sync += [t_dir.eq(self.dir_hold), setup.eq(0)]
+        with m.Elif(~self.step & ~done(t_dir)):
+            m.d.sync += t_dir.eq(t_dir - 1)
         return m
