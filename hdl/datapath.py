@@ -193,13 +193,15 @@ class MotionDatapath(wiring.Component):
         tick_cnt = Signal(self.tick_log2)
         state = Signal(3)
         remaining = Signal(N_MAX_LOG2 + 1)
+        rem_one = Signal()  # remaining == 1, kept in step with it (a flag instead of a compare)
         last = Signal()
         target = [Signal(signed(VEL_ACC.width), name=f"target{i}") for i in range(n)]
         flags = Signal(4)
         set_flags = Signal(4)
         m.d.sync += tick_cnt.eq(tick_cnt + 1)
+        # registered: high in the cycle tick_cnt reads 2**k - 1, decided one cycle ahead
         tick = Signal()
-        m.d.comb += tick.eq(tick_cnt == (1 << self.tick_log2) - 1)
+        m.d.sync += tick.eq(tick_cnt == (1 << self.tick_log2) - 2)
 
         blk = Signal()
         stop_any = Signal()
@@ -261,7 +263,9 @@ class MotionDatapath(wiring.Component):
                 self.step[i].eq(sg[i].step), self.dir[i].eq(sg[i].dir),
                 self.pos[i].eq(sg[i].pos), self.vel[i].eq(ip[i].vel),
             ]
-        m.d.comb += targets_zero.eq(0 == sum(target[i] != 0 for i in range(n)))
+        # one flag per target, written with it (a 46-bit compare per axis off the state logic)
+        tzero = Signal(n, init=(1 << n) - 1)
+        m.d.comb += targets_zero.eq(tzero.all())
         assert ACCEL.frac + 6 == ACC_FRAC and JERK.frac == ACC_FRAC
 
         # ramp sequencer: a Jog/Stop tick feeds axis 0 into the ramp pipeline in the tick cycle,
@@ -310,7 +314,8 @@ class MotionDatapath(wiring.Component):
 
         def load_all():
             m.d.comb += [fifo.take.eq(1)] + [ip[i].load.eq(1) for i in range(n)]
-            m.d.sync += [remaining.eq(fifo.rec_n_minus1 + 1), last.eq(fifo.rec_last)]
+            m.d.sync += [remaining.eq(fifo.rec_n_minus1 + 1), last.eq(fifo.rec_last),
+                         rem_one.eq(fifo.rec_n_minus1 == 0)]
 
         def enter_stop():
             m.d.sync += state.eq(State.STOP)
@@ -323,7 +328,8 @@ class MotionDatapath(wiring.Component):
 
         with m.If(blk):
             m.d.comb += fifo.flush.eq(1)
-            m.d.sync += [state.eq(State.IDLE), seq.eq(0)] + [t.eq(0) for t in target]
+            m.d.sync += [state.eq(State.IDLE), seq.eq(0), tzero.eq((1 << n) - 1)]
+            m.d.sync += [t.eq(0) for t in target]
         with m.Else():
             # An If/Elif chain rather than a Switch: Yosys writes one Verilog process per
             # assigned signal, and a Switch whose Cases assign different signals becomes an
@@ -348,13 +354,14 @@ class MotionDatapath(wiring.Component):
                         m.d.sync += state.eq(State.RUN)
             with m.Elif(state == State.RUN):
                 with m.If(tick):
-                    with m.If(remaining != 1):
+                    with m.If(~rem_one):
                         with m.If(bad_adv.any()):
                             m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
                             enter_stop()
                         with m.Else():
                             m.d.comb += [ip[i].advance.eq(1) for i in range(n)]
-                            m.d.sync += remaining.eq(remaining - 1)
+                            m.d.sync += [remaining.eq(remaining - 1),
+                                         rem_one.eq(remaining == 2)]
                     with m.Else():
                         m.d.sync += self.records_done.eq(self.records_done + 1)
                         with m.If(fifo.rec_valid):
@@ -392,14 +399,15 @@ class MotionDatapath(wiring.Component):
                             with m.If(bad_jog[i]):
                                 m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
                             with m.Else():
-                                m.d.sync += target[i].eq(self.jog_vel[i] << sh_v)
+                                m.d.sync += [target[i].eq(self.jog_vel[i] << sh_v),
+                                             tzero[i].eq(self.jog_vel[i] == 0)]
                         with m.Elif(self.jog_stop[i]):
-                            m.d.sync += target[i].eq(0)
+                            m.d.sync += [target[i].eq(0), tzero[i].eq(1)]
             with m.If(stop_any):
-                m.d.sync += [t.eq(0) for t in target]
+                m.d.sync += [t.eq(0) for t in target] + [tzero.eq((1 << n) - 1)]
 
         # the normal program end forces velocity 0 through vel_in
-        with m.If((state == State.RUN) & tick & (remaining == 1) & ~fifo.rec_valid & last):
+        with m.If((state == State.RUN) & tick & rem_one & ~fifo.rec_valid & last):
             m.d.comb += [ip[i].vel_in.eq(0) for i in range(n)]
 
         with m.If(ramp_clear | blk_d):
