@@ -306,7 +306,7 @@ class MotionDatapath(wiring.Component):
         zero_so_far = Signal()
         last_axis = Signal()
         m.d.comb += [
-            zero_so_far.eq(Mux(rp.out_axis == 0, 1, seq_zero) & (rp.vel_next == 0)),
+            zero_so_far.eq(Mux(rp.out_axis == 0, 1, seq_zero) & rp.vel_next_zero),
             last_axis.eq(rp.out_valid & (rp.out_axis == n - 1)),
         ]
         with m.If(rp.out_valid):
