@@ -10,6 +10,7 @@ from collections.abc import Iterable
 
 from amaranth.hdl import Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import wiring
+from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from sw.regmap import REGMAP, Access, Field, Register, RegisterMap
@@ -102,6 +103,21 @@ def _members(regmap: RegisterMap, external_w1c: frozenset[str]) -> dict[str, Out
     return groups
 
 
+def _lane_bits(reg: Register, lane: int) -> int:
+    """The bits of byte ``lane`` that ``reg``'s fields cover, as a mask of 8."""
+    return sum(f.mask for f in reg.fields) >> (8 * lane) & 0xFF
+
+
+def _reset_word(reg: Register) -> int:
+    return sum((f.reset & ((1 << f.width) - 1)) << f.offset for f in reg.fields)
+
+
+def _mirrorable(reg: Register) -> bool:
+    """A plain register whose RW fields fill whole bytes: its RAM copy needs no bit masks."""
+    return (reg.wide is None and all(reg.field_access(f) is Access.RW for f in reg.fields)
+            and all(_lane_bits(reg, k) in (0, 0xFF) for k in range(4)))
+
+
 class CSRBank(wiring.Component):
     """The register bank, built from a :class:`sw.regmap.RegisterMap`.
 
@@ -114,6 +130,12 @@ class CSRBank(wiring.Component):
         the map are unmapped (error). An AXI slave with byte-address width ``n`` needs ``n - 2``.
     external_w1c : iterable of str
         Names of ``W1C`` registers whose flags live in the fabric (see below).
+    readback_ram : bool
+        Read the registers made of whole-byte ``RW`` fields back from a block-RAM copy
+        (256 x 32: two iCE40 SB_RAM40_4K, one ECP5 DP16KD) instead of through the read
+        multiplexer: about a third of the bank's LUTs. Same cycle behaviour either way; with
+        it, ``r_data`` comes from the RAM's output through one LUT rather than from a
+        flip-flop.
 
     Members
     -------
@@ -148,6 +170,7 @@ class CSRBank(wiring.Component):
         regmap: RegisterMap = REGMAP,
         addr_width: int | None = None,
         external_w1c: Iterable[str] = (),
+        readback_ram: bool = True,
     ) -> None:
         if not isinstance(regmap, RegisterMap):
             raise TypeError(f"Register map must be a RegisterMap, not {regmap!r}")
@@ -156,6 +179,8 @@ class CSRBank(wiring.Component):
             reg = regmap.by_name(name)
             if not any(reg.field_access(f) is Access.W1C for f in reg.fields):
                 raise ValueError(f"External W1C register must have W1C fields, not {name!r}")
+        if not isinstance(readback_ram, bool):
+            raise TypeError(f"Read-back RAM must be a bool, not {readback_ram!r}")
         need = min_addr_width(regmap)
         if addr_width is None:
             addr_width = need
@@ -166,6 +191,7 @@ class CSRBank(wiring.Component):
         self.regmap = regmap
         self.addr_width = addr_width
         self.external_w1c = external
+        self.readback_ram = readback_ram
         super().__init__({"bus": In(CSRSignature(addr_width)), **_members(regmap, external)})
 
     def port(self, name: str) -> object:
@@ -218,14 +244,26 @@ class CSRBank(wiring.Component):
         # One AND-OR per data bit over only the registers that have a non-constant bit there
         # (unused bits and strobe fields cost nothing); registered on r_stb, so the data is
         # valid the cycle after it and holds. An unmapped address selects nothing: reads 0.
+        # Registers of whole-byte RW fields read back from a RAM copy instead (below).
+        mirror = [reg for reg in regs if self.readback_ram and _mirrorable(reg)]
+        written = {reg.name: Signal(name=f"{reg.name.lower()}_written") for reg in mirror}
         terms: list[list[object]] = [[] for _ in range(32)]
         for reg in regs:
-            for bit, value in self._read_bits(reg, shadow_hi):
+            if reg.name in written:  # not written since reset: the reset value, a constant
+                ones = _reset_word(reg)
+                bits = [(i, ~written[reg.name]) for i in range(32) if ones >> i & 1]
+            else:
+                bits = self._read_bits(reg, shadow_hi)
+            for bit, value in bits:
                 terms[bit].append(sel[reg.name] & value)
-        r_next = Signal(32)
+        r_next, r_reg = Signal(32), Signal(32)
         m.d.comb += r_next.eq(Cat(*(Cat(*t).any() if t else Const(0, 1) for t in terms)))
         with m.If(bus.r_stb):
-            m.d.sync += [bus.r_data.eq(r_next), bus.r_err.eq(~mapped)]
+            m.d.sync += [r_reg.eq(r_next), bus.r_err.eq(~mapped)]
+        if mirror:
+            self._readback_ram(m, mirror, sel, written, r_reg)
+        else:
+            m.d.comb += bus.r_data.eq(r_reg)
         for wide in self.regmap.wide.values():
             if wide.access is Access.R:  # reading LO latches HI: an atomic 64-bit read
                 with m.If(bus.r_stb & sel[wide.lo.name]):
@@ -241,6 +279,46 @@ class CSRBank(wiring.Component):
             if reg.wide is None:
                 self._strobes_and_flags(m, reg, hit, wd)
         return m
+
+    def _readback_ram(
+        self, m: Module, mirror: list[Register], sel: dict[str, Signal],
+        written: dict[str, Signal], r_reg: Signal,
+    ) -> None:
+        """A RAM copy of the whole-byte RW registers, for reads: no 32-bit read mux for them.
+
+        The flip-flops stay the registers' storage (they drive the fabric); every write to them
+        also goes to the RAM, whose synchronous read port (enabled by ``r_stb``) has the same
+        timing as ``r_data``. The RAM is not reset, so each register has a ``written`` flag
+        (cleared by reset): until its first write the register reads its reset value from the
+        read mux, and that first write fills every byte of the RAM word, the disabled ones
+        with the reset value, so RAM and flip-flops agree from then on.
+        """
+        bus = self.bus
+        words = {reg.name: reg.offset // 4 for reg in mirror}
+        abits = max(words.values()).bit_length() or 1
+        m.submodules.readback = mem = Memory(shape=32, depth=1 << abits, init=[])
+        wp = mem.write_port(granularity=8)
+        rp = mem.read_port()  # not transparent: a read in a write's cycle sees the old value
+        was_written, hit_lane, ram_valid = Signal(), Signal(4), Signal()
+        m.d.comb += was_written.eq(Cat(*(sel[r.name] & written[r.name] for r in mirror)).any())
+        for reg in mirror:
+            with m.If(bus.w_stb & sel[reg.name]):
+                m.d.sync += written[reg.name].eq(1)
+        lanes = [Cat(*(sel[r.name] for r in mirror if _lane_bits(r, k))).any()
+                 for k in range(4)]
+        reset_one = [Cat(*(sel[r.name] for r in mirror if _reset_word(r) >> i & 1)).any()
+                     for i in range(32)]
+        m.d.comb += [
+            hit_lane.eq(Cat(*(bus.w_stb & lanes[k] & (bus.w_mask[k] | ~was_written)
+                              for k in range(4)))),
+            wp.addr.eq(bus.addr[:abits]), wp.en.eq(hit_lane),
+            wp.data.eq(Cat(*(Mux(bus.w_mask[i // 8], bus.w_data[i], reset_one[i])
+                             for i in range(32)))),
+            rp.addr.eq(bus.addr[:abits]), rp.en.eq(bus.r_stb),
+        ]
+        with m.If(bus.r_stb):
+            m.d.sync += ram_valid.eq(was_written)
+        m.d.comb += bus.r_data.eq(r_reg | (rp.data & ram_valid.replicate(32)))
 
     def _read_bits(
         self, reg: Register, shadow_hi: dict[str, Signal]

@@ -6,6 +6,8 @@ from __future__ import annotations
 import random
 
 import pytest
+from amaranth.hdl import ClockDomain, Module
+from amaranth.lib.wiring import In, Out
 from amaranth.sim import Simulator
 
 from hdl.csr import CSRBank
@@ -331,3 +333,109 @@ def test_bank_arguments_are_validated() -> None:
         CSRBank(external_w1c=["CTRL"])
     with pytest.raises(TypeError, match="Register map must be a RegisterMap"):
         CSRBank({})  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("readback_ram", [True, False])
+def test_reset_between_writes_restores_reset_values_and_partial_writes_keep_them(
+    readback_ram: bool,
+) -> None:
+    # The RW registers' storage is reset, whatever path their read-back takes: after a reset
+    # they read their reset values, and a partial write merges with those, not with what was
+    # written before the reset.
+    regs = {"AXIS2_STEP_LEN": 10, "AXIS0_JOG_VEL": 0, "DEBOUNCE": 100, "WDT_PERIOD": 0,
+            "FIFO_LOW_WATER": 32, "ENABLE": 0, "FAULT_STOP_ENABLE": 0x0FF}
+
+    async def tb(ctx, dut, bus: Bus) -> None:
+        for name in regs:
+            assert await bus.write(REGMAP.by_name(name).offset, 0xA5A5_A5A5)
+        ctx.set(cd.rst, 1)
+        await ctx.tick()
+        ctx.set(cd.rst, 0)
+        got = {n: (await bus.read(REGMAP.by_name(n).offset))[0] for n in regs}
+        assert got == regs, f"after reset read {got}, reset values {regs}"
+        assert await bus.write(REGMAP.by_name("AXIS2_STEP_LEN").offset, 0x0000_5500, mask=0b0010)
+        assert await bus.write(REGMAP.by_name("DEBOUNCE").offset, 0x0077_0000, mask=0b0100)
+        assert await bus.write(REGMAP.by_name("WDT_PERIOD").offset, 0x1200_0000, mask=0b1000)
+        got = {n: (await bus.read(REGMAP.by_name(n).offset))[0]
+               for n in ("AXIS2_STEP_LEN", "DEBOUNCE", "WDT_PERIOD")}
+        want = {"AXIS2_STEP_LEN": 0x550A, "DEBOUNCE": 0x77_0064, "WDT_PERIOD": 0x1200_0000}
+        assert got == want, f"partial writes after reset: {got}, expected {want}"
+        assert ctx.get(dut.axis2_step_len.cycles) == 0x550A
+        assert ctx.get(dut.debounce.cycles) == 0x77_0064
+
+    dut = CSRBank(readback_ram=readback_ram)
+    m = Module()
+    m.domains.sync = cd = ClockDomain()
+    m.submodules.dut = dut
+    sim = Simulator(m)
+    sim.add_clock(1e-8)
+
+    async def bench(ctx) -> None:
+        await tb(ctx, dut, Bus(ctx, dut))
+
+    sim.add_testbench(bench)
+    sim.run()
+
+
+@pytest.mark.parametrize("readback_ram", [True, False])
+def test_read_and_write_in_one_cycle_read_the_old_value(readback_ram: bool) -> None:
+    # The bus allows both strobes together (the AXI slave never does it): the read returns the
+    # value before the write, the write takes effect on the next cycle as usual.
+    async def tb(ctx, dut, bus: Bus) -> None:
+        b = dut.bus
+        cases = [("AXIS1_JOG_ACCEL", 0x1111_2222, 0xF, 0, 0x1111_2222),
+                 ("AXIS1_JOG_ACCEL", 0x3333_4444, 0b0011, 0x1111_2222, 0x1111_4444),
+                 ("AXIS3_DIR_SETUP", 0x0000_0777, 0b0001, 20, 0x0077),
+                 ("OUTPUTS", 1, 0xF, 0, 1)]
+        for name, data, mask, old, new in cases:
+            ctx.set(b.addr, REGMAP.by_name(name).offset >> 2)
+            ctx.set(b.w_data, data)
+            ctx.set(b.w_mask, mask)
+            ctx.set(b.w_stb, 1)
+            ctx.set(b.r_stb, 1)
+            await ctx.tick()
+            ctx.set(b.w_stb, 0)
+            ctx.set(b.r_stb, 0)
+            seen = (ctx.get(b.r_data), ctx.get(b.r_err), ctx.get(b.w_err))
+            assert seen == (old, 0, 0), f"{name}: (r_data, r_err, w_err) = {seen}, old 0x{old:x}"
+            data_after, _ = await bus.read(REGMAP.by_name(name).offset)
+            assert data_after == new, f"{name} reads 0x{data_after:x}, expected 0x{new:x}"
+
+    run(tb, readback_ram=readback_ram)
+
+
+def test_readback_ram_and_read_mux_agree_on_every_port_every_cycle() -> None:
+    # Both builds side by side under the same random bus and fabric inputs (resets included):
+    # every output port must match on every cycle.
+    rng = random.Random(11)
+    a, b = CSRBank(external_w1c=["FAULT"]), CSRBank(external_w1c=["FAULT"], readback_ram=False)
+    m = Module()
+    m.domains.sync = cd = ClockDomain()
+    m.submodules.a, m.submodules.b = a, b
+    ports = [(pa, pb, mem.flow) for (_, mem, pa), (_, _, pb)
+             in zip(a.signature.flatten(a), b.signature.flatten(b), strict=True)]
+    words = [r.offset >> 2 for r in REGMAP] + [u >> 2 for u in UNMAPPED]
+    addr_a, addr_b = a.bus.addr, b.bus.addr
+
+    async def bench(ctx) -> None:
+        diffs = []
+        for cycle in range(1500):
+            for pa, pb, flow in ports:
+                if flow is In and pa is not addr_a:
+                    v = rng.getrandbits(len(pa)) if rng.random() < 0.3 else ctx.get(pa)
+                    ctx.set(pa, v)
+                    ctx.set(pb, v)
+            addr = rng.choice(words)
+            ctx.set(addr_a, addr)
+            ctx.set(addr_b, addr)
+            ctx.set(cd.rst, rng.random() < 0.01)
+            await ctx.tick()
+            for pa, pb, flow in ports:
+                if flow is Out and ctx.get(pa) != ctx.get(pb):
+                    diffs.append((cycle, pa.name, ctx.get(pa), ctx.get(pb)))
+        assert not diffs, f"{len(diffs)} differences (cycle, port, ram, mux), first {diffs[:5]}"
+
+    sim = Simulator(m)
+    sim.add_clock(1e-8)
+    sim.add_testbench(bench)
+    sim.run()
