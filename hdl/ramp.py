@@ -23,7 +23,7 @@ in steps of ``J`` still adds (``J k (k-1) / 2`` for ``m = k J``; never below 0):
 
 from __future__ import annotations
 
-from amaranth import Cat, Module, Mux, Signal, signed, unsigned
+from amaranth import Cat, Const, Module, Mux, Signal, signed, unsigned
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -129,6 +129,15 @@ class AxisRamp(wiring.Component):
         return m
 
 
+def _add1(m: Module, x, y, width: int) -> Signal:
+    """``x + y + 1`` in ``width`` bits signed, the +1 as the adder's carry-in: ``x - r`` is
+    ``_add1(m, x, ~r)`` with no inverter in front of the carry chain."""
+    xe, ye, s = Signal(signed(width)), Signal(signed(width)), Signal(signed(width))
+    m.d.comb += [xe.eq(x), ye.eq(y),
+                 s.eq((Cat(Const(1, 1), xe) + Cat(Const(1, 1), ye))[1:])]
+    return s
+
+
 class RampPipeline(wiring.Component):
     """:class:`AxisRamp`'s function split into :data:`RAMP_LATENCY` register stages. Operands
     enter with ``in_valid`` in cycle c; the result is on the outputs with ``out_valid`` in cycle
@@ -142,12 +151,11 @@ class RampPipeline(wiring.Component):
 
     ====  ==================================================================================
     1     the operands as they came
-    2     direction ``neg``, distance ``r = |target - v|``, ``ms = ±a`` toward the target,
-          ``A - J``
-    3     ``up = ms + J``, ``dn = ms - J``, ``bm = brake + ms``; ``r`` against ``A``, ``J``, 0;
-          ``up <= A``
+    2     direction ``neg``, distance ``r = |target - v|`` (kept inverted), ``ms = ±a``
+          toward the target
+    3     ``up = ms + J``, ``dn = ms - J``, ``bm = brake + ms``; ``r`` against ``A``, ``J``, 0
     4     every branch of the rule but "raise" resolved (its step amount, new ``a`` and
-          ``brake``, snap); ``d = r - bm`` for the raise test
+          ``brake``, snap); ``d = r - bm`` and ``up <= A`` for the raise test
     5     raise or not (``d >= up``, i.e. ``r >= up + brake + ms``) picks the result; amount
           and new ``a`` in one's complement when ``neg``
     6     ``vel_next = v ± amount``, ``a_next = ±m``, ``brake_next``, ``vel_next_zero``
@@ -229,35 +237,48 @@ class RampPipeline(wiring.Component):
         m.d.sync += [t1.eq(self.target), A1.eq(self.accel), J1.eq(self.jerk), a1.eq(self.a),
                      b1.eq(self.brake)]
 
-        # 1 -> 2: both differences side by side, so |dv| is a mux and not a negation after
-        # the subtraction
-        dv = Signal(signed(VW + 1))
-        m.d.comb += dv.eq(t1 - v[0])
-        r2 = Signal(VW)
+        # 1 -> 2: p = t + ~v = t - v - 1 and dv = p + 1 (carry-in) share one inverter, and
+        # v - t = ~p, so |dv| is a mux, not a negation after the subtraction. The distance is
+        # kept inverted, nr = ~r = -r - 1: a subtraction "x - r" is then x + nr + 1, an adder
+        # with a carry-in and no inverter in front (on iCE40 an inverter costs a LUT a bit).
+        nv1, te1 = Signal(signed(VW + 1)), Signal(signed(VW + 1))
+        m.d.comb += [nv1.eq(~v[0]), te1.eq(t1)]
+        p = Signal(signed(VW + 1))
+        m.d.comb += p.eq(te1 + nv1)
+        dv = _add1(m, te1, nv1, VW + 1)
+        nr2 = Signal(VW)
         ms2 = Signal(signed(MW))
-        AJ2 = Signal(signed(RAMP_ACCEL_W + 1))  # up <= A  <=>  ms <= A - J
         A2, J2, b2 = Signal(RAMP_ACCEL_W), Signal(RAMP_JERK_W), Signal(RAMP_W)
         trap2, A0_2, az2, bz2 = Signal(), Signal(), Signal(), Signal()
         m.d.sync += [
-            neg[0].eq(dv < 0), r2.eq(Mux(dv < 0, v[0] - t1, dv)),
-            ms2.eq(Mux(dv < 0, -a1, a1)), AJ2.eq(A1 - J1),
+            neg[0].eq(dv < 0), nr2.eq(Mux(dv < 0, p, ~dv)),
+            ms2.eq(Mux(dv < 0, -a1, a1)),
             A2.eq(A1), J2.eq(J1), b2.eq(b1),
             trap2.eq(J1 == 0), A0_2.eq(A1 == 0), az2.eq(a1 == 0), bz2.eq(b1 == 0),
         ]
 
         # 2 -> 3: candidate accelerations (toward the target), r against the limits
-        r3, ms3, up3, dn3 = Signal(VW), Signal(signed(MW)), Signal(signed(MW)), Signal(signed(MW))
+        nrx2 = Signal(signed(VW + 1))  # nr as a signed value, -r - 1
+        m.d.comb += nrx2.eq(Cat(nr2, Const(1, 1)).as_signed())
+        nr3, ms3, up3, dn3 = Signal(VW), Signal(signed(MW)), Signal(signed(MW)), Signal(signed(MW))
         bm3 = Signal(signed(MW + 1))
-        b3 = Signal(RAMP_W)
-        alt3 = Signal(RAMP_ACCEL_W)  # the amount when not snapping: A (trapezoid), J (creep)
+        A3, b3 = Signal(RAMP_ACCEL_W), Signal(RAMP_W)
+        # the trapezoid's amount (r if it snaps, else A) or the S-curve's creep min(r, J)
+        alt3 = Signal(VW)
+        rleA, rleJ = Signal(), Signal()
         trap3, A0_3, az3, bz3 = Signal(), Signal(), Signal(), Signal()
-        r0_3, rleA3, rleJ3, upleA3 = Signal(), Signal(), Signal(), Signal()
+        r0_3, rleA3, rleJ3 = Signal(), Signal(), Signal()
         m.d.sync += [
-            r3.eq(r2), ms3.eq(ms2), b3.eq(b2),
+            nr3.eq(nr2), ms3.eq(ms2), A3.eq(A2), b3.eq(b2),
             up3.eq(ms2 + J2), dn3.eq(ms2 - J2), bm3.eq(b2 + ms2),
-            alt3.eq(Mux(trap2, A2, J2)),
             trap3.eq(trap2), A0_3.eq(A0_2), az3.eq(az2), bz3.eq(bz2),
-            r0_3.eq(r2 == 0), rleA3.eq(r2 <= A2), rleJ3.eq(r2 <= J2), upleA3.eq(ms2 <= AJ2),
+            r0_3.eq(nr2.all()), rleA3.eq(rleA), rleJ3.eq(rleJ),
+            # ~nr2 = r: the inversion folds into the mux
+            alt3.eq(Mux(trap2, Mux(A0_2 | rleA, ~nr2, A2), Mux(rleJ, ~nr2, J2))),
+        ]
+        m.d.comb += [
+            rleA.eq(_add1(m, A2, nrx2, VW + 2) >= 0),  # A - r >= 0
+            rleJ.eq(_add1(m, J2, nrx2, VW + 2) >= 0),  # J - r >= 0
         ]
 
         # 3 -> 4: resolve every branch but "raise". With r = 0, away = ms < 0, hold = r >= bm:
@@ -267,44 +288,51 @@ class RampPipeline(wiring.Component):
         #   down:  m' = max(dn, 0); snaps iff dn >= r (dn > 0), else creeps
         #   raise: m' = up > 0; r >= up + bm >= up, so it snaps iff bm == 0 and r == up, and
         #          then r == up: the amount is up either way
-        # A creep that does not snap has r > J, so its amount is J (alt3); a snap's is r.
-        away, upneg, hold = Signal(), Signal(), Signal()
+        # A creep's amount is min(r, J) (alt3; it snaps iff r <= J), a snap's is r.
+        # (Kept in terms of "~nr3" where the inversion is free, see 1 -> 2.)
+        away, upneg, hold, upleA = Signal(), Signal(), Signal(), Signal()
         dnpos, dnger, req = Signal(), Signal(), Signal()
-        d = Signal(signed(MW + 2))
+        r3 = Signal(VW)  # only where the inversion folds into the LUT: equality, mux input
+        nrx3 = Signal(signed(VW + 1))
+        q = Signal(signed(MW + 2))  # bm - r - 1 = -(r - bm) - 1
         bdn = Signal(signed(MW + 1))
         m.d.comb += [
-            away.eq(ms3 < 0), upneg.eq(up3 < 0),
-            d.eq(r3 - bm3), hold.eq(d >= 0), req.eq(r3 == bm3),
-            dnpos.eq(dn3 > 0), dnger.eq(dn3 >= r3), bdn.eq(b3 - dn3),
+            r3.eq(~nr3), nrx3.eq(Cat(nr3, Const(1, 1)).as_signed()),
+            away.eq(ms3 < 0), upneg.eq(up3 < 0), upleA.eq(up3 <= A3),
+            q.eq(nrx3 + bm3), hold.eq(q < 0), req.eq(r3 == bm3),
+            dnpos.eq(dn3 > 0), dnger.eq(_add1(m, dn3, nrx3, MW + 2) >= 0), bdn.eq(b3 - dn3),
         ]
+        # The late signals (after a carry chain in this cycle) are hold and dnger; they pick
+        # between values muxed from early ones in parallel, so the chains meet one or two
+        # LUT levels. "down" = none of trapezoid, r == 0, away, hold.
         down = Signal()
-        snap_fb, creep_fb, zero_fb = Signal(), Signal(), Signal()
         m.d.comb += down.eq(~trap3 & ~r0_3 & ~away & ~hold)
-        with m.If(trap3):
-            m.d.comb += [snap_fb.eq(A0_3 | rleA3), creep_fb.eq(1)]
-        with m.Elif(r0_3):
-            m.d.comb += snap_fb.eq(1)
-        with m.Elif(away):
-            m.d.comb += [snap_fb.eq(~upneg & rleJ3), creep_fb.eq(~upneg)]
-        with m.Elif(hold):
-            m.d.comb += [snap_fb.eq((az3 & rleJ3) | (bz3 & req)), creep_fb.eq(az3)]
-        with m.Else():
-            m.d.comb += [snap_fb.eq(Mux(dnpos, dnger, rleJ3)), creep_fb.eq(~dnpos)]
-        m.d.comb += zero_fb.eq(~trap3 & (snap_fb | (away & ~upneg) | (down & ~dnpos)))
+        # amount when not down: alt3 for the trapezoid, r == 0 (creep min(0, J) = 0), away
+        # with up >= 0 and hold with ms == 0; up when away and up < 0; else ms (a hold that
+        # snaps has r == bm == ms)
+        amt_e = Signal(VW)
+        amt_d = Signal(VW)
+        sel_up, sel_ms = Signal(), Signal()
+        m.d.comb += [
+            sel_up.eq(~trap3 & ~r0_3 & away & upneg),
+            sel_ms.eq(~trap3 & ~r0_3 & ~away & ~az3),
+            amt_e.eq(Mux(sel_up, up3, Mux(sel_ms, ms3, alt3))),
+            amt_d.eq(Mux(dnpos & dnger, r3, Mux(dnpos, dn3, alt3))),  # r3 = ~nr3 folds in
+        ]
+        snap_e, snap_fb, zero_fb = Signal(), Signal(), Signal()
+        m.d.comb += [
+            snap_e.eq(Mux(trap3, A0_3 | rleA3,
+                          r0_3 | Mux(away, ~upneg & rleJ3, (az3 & rleJ3) | (bz3 & req)))),
+            snap_fb.eq(Mux(down, Mux(dnpos, dnger, rleJ3), snap_e)),
+            zero_fb.eq(~trap3 & (snap_fb | (away & ~upneg) | (down & ~dnpos))),
+        ]
         amt_fb4 = Signal(VW)  # step amount toward the target, mod 2**VW
         mx_fb4 = Signal(RAMP_W)  # m' toward the target, mod 2**RAMP_W (trapezoid: ms, so a' = a)
         bn_fb4 = Signal(RAMP_W)
-        with m.If(snap_fb):
-            m.d.sync += amt_fb4.eq(r3)
-        with m.Elif(creep_fb):
-            m.d.sync += amt_fb4.eq(alt3)
-        with m.Elif(away):
-            m.d.sync += amt_fb4.eq(up3)
-        with m.Elif(hold):
-            m.d.sync += amt_fb4.eq(ms3)
-        with m.Else():
-            m.d.sync += amt_fb4.eq(dn3)
-        m.d.sync += mx_fb4.eq(Mux(trap3 | (~away & hold), ms3, Mux(away, up3, dn3)))
+        m.d.sync += [
+            amt_fb4.eq(Mux(down, amt_d, amt_e)),
+            mx_fb4.eq(Mux(down, dn3, Mux(away & ~trap3, up3, ms3))),
+        ]
         with m.If((~trap3 & (snap_fb | r0_3 | away)) | (down & dnpos & (bdn < 0))):
             m.d.sync += bn_fb4.eq(0)
         with m.Elif(down & dnpos):
@@ -312,22 +340,25 @@ class RampPipeline(wiring.Component):
         with m.Else():
             m.d.sync += bn_fb4.eq(b3)
         # the raise branch
-        up4 = Signal(signed(MW))
-        d4 = Signal(VW)  # d >= 0 whenever raise is a candidate, and d <= r
+        # Where raise is a candidate, 0 < up <= A < 2**RAMP_ACCEL_W (J > 0, ms >= 0, up <= A)
+        # and 0 <= d = r - bm <= r < 2**VW (hold), so q = -d - 1 fits VW + 1 bits: up4 and q4
+        # are kept that narrow; they are read only under cand_up4.
+        up4 = Signal(RAMP_ACCEL_W)
+        q4 = Signal(signed(VW + 1))
         snap_up4, cand_up4, zero_fb4 = Signal(), Signal(), Signal()
         bn_up4 = Signal(RAMP_W)
         m.d.sync += [
-            up4.eq(up3), d4.eq(d), zero_fb4.eq(zero_fb),
+            up4.eq(up3), q4.eq(q), zero_fb4.eq(zero_fb),
             snap_up4.eq((bm3 == 0) & (r3 == up3)),
             # up > 0 here, so r >= up + bm implies hold (d >= 0)
-            cand_up4.eq(~trap3 & ~r0_3 & ~away & hold & upleA3),
+            cand_up4.eq(~trap3 & ~r0_3 & ~away & hold & upleA),
             bn_up4.eq(Mux((bm3 == 0) & (r3 == up3), 0, bm3)),
         ]
 
-        # 4 -> 5: raise iff r >= up + bm, i.e. d >= up. Amount and m' leave in one's
-        # complement when neg (x ^ -1 = -x - 1), the +1 rides the carry-in of the next add.
+        # 4 -> 5: raise iff r >= up + bm, i.e. up <= d, i.e. up + q < 0. Amount and m' leave
+        # in one's complement when neg (x ^ -1 = -x - 1); the +1 rides the next add's carry-in.
         raise_ = Signal()
-        m.d.comb += raise_.eq(cand_up4 & (d4 >= up4))
+        m.d.comb += raise_.eq(cand_up4 & (up4 + q4 < 0))
         nv = Signal(VW)
         na = Signal(RAMP_W)
         m.d.comb += [nv.eq(-neg[2]), na.eq(-neg[2])]  # all ones when neg
@@ -340,9 +371,10 @@ class RampPipeline(wiring.Component):
             bn5.eq(Mux(raise_, bn_up4, bn_fb4)),
         ]
 
-        # 5 -> 6: v + sign * amount = v + amtx5 + neg; a' = sign * m' = mx5 + neg. The sum's
-        # zero test needs no carry chain: x + y + c == 0 (mod 2**n) iff bit 0 of x ^ y is c
-        # and every higher bit i of x ^ y equals bit i-1 of x | y (the carry into bit i).
+        # 5 -> 6: v + sign * amount = v + amtx5 + neg; a' = sign * m' = mx5 + neg. The zero
+        # test of the sum sits after its carry chain here, so the consumer gets it from a
+        # flip-flop. (A chain-free form, bit i of v ^ amtx5 == carry into bit i, measured 80
+        # LUTs more for no gain in Fmax.)
         vel6, an6, bn6 = Signal(signed(VW)), Signal(signed(RAMP_W)), Signal(RAMP_W)
         vz6 = Signal(init=1)  # matches vel6 == 0 out of reset too
         n5 = neg[3]
@@ -350,7 +382,7 @@ class RampPipeline(wiring.Component):
         m.d.comb += s.eq(Cat(n5, v[4]) + Cat(n5, amtx5))
         m.d.sync += [
             vel6.eq(s[1:]),
-            vz6.eq((v[4].as_unsigned() ^ amtx5) == Cat(n5, (v[4].as_unsigned() | amtx5)[:-1])),
+            vz6.eq(s[1:] == 0),
             an6.eq(Mux(zero5, 0, mx5 + n5)),
             bn6.eq(bn5),
         ]
