@@ -13,7 +13,7 @@ from amaranth.lib import wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
-from sw.regmap import REGMAP, Access, Field, Register, RegisterMap
+from sw.regmap import REGMAP, Access, Field, Register, RegisterMap, WideValue
 
 __all__ = ["CSRBank", "CSRSignature", "min_addr_width"]
 
@@ -203,10 +203,15 @@ class CSRBank(wiring.Component):
         bus = self.bus
         regs = list(self.regmap)
 
-        # Holding registers of the 64-bit pairs.
+        # Holding registers of the 64-bit pairs; with the read-back RAM, the read-only pairs'
+        # shadows are RAM words (see _readback_ram).
         shadow_hi: dict[str, Signal] = {}
         pending_lo: dict[str, Signal] = {}
+        ram_pairs = [w for w in self.regmap.wide.values()
+                     if self.readback_ram and w.access is Access.R]
         for wide in self.regmap.wide.values():
+            if wide in ram_pairs:
+                continue
             if wide.access is Access.R:
                 shadow_hi[wide.name] = Signal(32, init=wide.hi.reset & 0xFFFF_FFFF,
                                               name=f"{wide.name.lower()}_shadow_hi")
@@ -244,9 +249,12 @@ class CSRBank(wiring.Component):
         # One AND-OR per data bit over only the registers that have a non-constant bit there
         # (unused bits and strobe fields cost nothing); registered on r_stb, so the data is
         # valid the cycle after it and holds. An unmapped address selects nothing: reads 0.
-        # Registers of whole-byte RW fields read back from a RAM copy instead (below).
+        # Registers of whole-byte RW fields and the read-only pairs' high halves read back
+        # from a RAM instead (_readback_ram).
         mirror = [reg for reg in regs if self.readback_ram and _mirrorable(reg)]
-        written = {reg.name: Signal(name=f"{reg.name.lower()}_written") for reg in mirror}
+        held = [w.hi for w in ram_pairs]
+        written = {reg.name: Signal(name=f"{reg.name.lower()}_written")
+                   for reg in mirror + held}
         terms: list[list[object]] = [[] for _ in range(32)]
         for reg in regs:
             if reg.name in written:  # not written since reset: the reset value, a constant
@@ -260,12 +268,12 @@ class CSRBank(wiring.Component):
         m.d.comb += r_next.eq(Cat(*(Cat(*t).any() if t else Const(0, 1) for t in terms)))
         with m.If(bus.r_stb):
             m.d.sync += [r_reg.eq(r_next), bus.r_err.eq(~mapped)]
-        if mirror:
-            self._readback_ram(m, mirror, sel, written, r_reg)
+        if mirror or held:
+            self._readback_ram(m, mirror, ram_pairs, sel, written, r_reg)
         else:
             m.d.comb += bus.r_data.eq(r_reg)
         for wide in self.regmap.wide.values():
-            if wide.access is Access.R:  # reading LO latches HI: an atomic 64-bit read
+            if wide.name in shadow_hi:  # reading LO latches HI: an atomic 64-bit read
                 with m.If(bus.r_stb & sel[wide.lo.name]):
                     m.d.sync += shadow_hi[wide.name].eq(self.port(wide.name).value[32:])
 
@@ -281,39 +289,56 @@ class CSRBank(wiring.Component):
         return m
 
     def _readback_ram(
-        self, m: Module, mirror: list[Register], sel: dict[str, Signal],
-        written: dict[str, Signal], r_reg: Signal,
+        self, m: Module, mirror: list[Register], pairs: list[WideValue],
+        sel: dict[str, Signal], written: dict[str, Signal], r_reg: Signal,
     ) -> None:
-        """A RAM copy of the whole-byte RW registers, for reads: no 32-bit read mux for them.
+        """A RAM for reads: no 32-bit read mux for the whole-byte RW registers, no shadows.
 
-        The flip-flops stay the registers' storage (they drive the fabric); every write to them
-        also goes to the RAM, whose synchronous read port (enabled by ``r_stb``) has the same
-        timing as ``r_data``. The RAM is not reset, so each register has a ``written`` flag
-        (cleared by reset): until its first write the register reads its reset value from the
-        read mux, and that first write fills every byte of the RAM word, the disabled ones
+        The flip-flops stay the RW registers' storage (they drive the fabric); every write to
+        them also goes to the RAM, whose synchronous read port (enabled by ``r_stb``) has the
+        same timing as ``r_data``. The RAM is not reset, so each register has a ``written``
+        flag (cleared by reset): until its first write the register reads its reset value from
+        the read mux, and that first write fills every byte of the RAM word, the disabled ones
         with the reset value, so RAM and flip-flops agree from then on.
+
+        A read-only pair's shadow is its ``_HI`` word in the RAM: a read of ``_LO`` writes the
+        fabric's high half there (the bus writes nothing in that cycle: ``_LO`` is read-only),
+        and ``written`` of ``_HI`` tells the shadow's reset value apart until then.
         """
         bus = self.bus
-        words = {reg.name: reg.offset // 4 for reg in mirror}
+        held = [w.hi for w in pairs]
+        words = {reg.name: reg.offset // 4 for reg in mirror + held}
         abits = max(words.values()).bit_length() or 1
         m.submodules.readback = mem = Memory(shape=32, depth=1 << abits, init=[])
         wp = mem.write_port(granularity=8)
         rp = mem.read_port()  # not transparent: a read in a write's cycle sees the old value
-        was_written, hit_lane, ram_valid = Signal(), Signal(4), Signal()
-        m.d.comb += was_written.eq(Cat(*(sel[r.name] & written[r.name] for r in mirror)).any())
+        was_written, hit_lane, ram_valid, latch = Signal(), Signal(4), Signal(), Signal()
+        m.d.comb += [
+            was_written.eq(Cat(*(sel[r.name] & written[r.name] for r in mirror + held)).any()),
+            latch.eq(bus.r_stb & Cat(*(sel[w.lo.name] for w in pairs)).any()),
+        ]
         for reg in mirror:
             with m.If(bus.w_stb & sel[reg.name]):
                 m.d.sync += written[reg.name].eq(1)
+        for w in pairs:
+            with m.If(bus.r_stb & sel[w.lo.name]):
+                m.d.sync += written[w.hi.name].eq(1)
         lanes = [Cat(*(sel[r.name] for r in mirror if _lane_bits(r, k))).any()
                  for k in range(4)]
         reset_one = [Cat(*(sel[r.name] for r in mirror if _reset_word(r) >> i & 1)).any()
                      for i in range(32)]
+        bus_data = Cat(*(Mux(bus.w_mask[i // 8], bus.w_data[i], reset_one[i])
+                         for i in range(32)))
+        shadow_addr = Cat(*(Cat(*(sel[w.lo.name] for w in pairs
+                                  if words[w.hi.name] >> j & 1)).any() for j in range(abits)))
+        shadow_data = Cat(*(Cat(*(sel[w.lo.name] & self.port(w.name).value[32 + i]
+                                  for w in pairs)).any() for i in range(32)))
         m.d.comb += [
             hit_lane.eq(Cat(*(bus.w_stb & lanes[k] & (bus.w_mask[k] | ~was_written)
                               for k in range(4)))),
-            wp.addr.eq(bus.addr[:abits]), wp.en.eq(hit_lane),
-            wp.data.eq(Cat(*(Mux(bus.w_mask[i // 8], bus.w_data[i], reset_one[i])
-                             for i in range(32)))),
+            wp.addr.eq(Mux(latch, shadow_addr, bus.addr[:abits])),
+            wp.en.eq(hit_lane | latch.replicate(4)),
+            wp.data.eq(Mux(latch, shadow_data, bus_data)),
             rp.addr.eq(bus.addr[:abits]), rp.en.eq(bus.r_stb),
         ]
         with m.If(bus.r_stb):
