@@ -310,8 +310,8 @@ class RampPipeline(wiring.Component):
         # amount when not down: alt3 for the trapezoid, r == 0 (creep min(0, J) = 0), away
         # with up >= 0 and hold with ms == 0; up when away and up < 0; else ms (a hold that
         # snaps has r == bm == ms)
-        amt_e = Signal(VW)
-        amt_d = Signal(VW)
+        amt_e = Signal(RAMP_W)
+        amt_d = Signal(RAMP_W)
         sel_up, sel_ms = Signal(), Signal()
         m.d.comb += [
             sel_up.eq(~trap3 & ~r0_3 & away & upneg),
@@ -324,16 +324,26 @@ class RampPipeline(wiring.Component):
             snap_e.eq(Mux(trap3, A0_3 | rleA3,
                           r0_3 | Mux(away, ~upneg & rleJ3, (az3 & rleJ3) | (bz3 & req)))),
             snap_fb.eq(Mux(down, Mux(dnpos, dnger, rleJ3), snap_e)),
-            zero_fb.eq(~trap3 & (snap_fb | (away & ~upneg) | (down & ~dnpos))),
+            # every case with m' == 0 (the amount may differ: creep), and every snap
+            zero_fb.eq(~trap3 & (snap_fb | (away & ~upneg) | (~down & ~away & az3)
+                                 | (down & ~dnpos))),
         ]
-        amt_fb4 = Signal(VW)  # step amount toward the target, mod 2**VW
-        mx_fb4 = Signal(RAMP_W)  # m' toward the target, mod 2**RAMP_W (trapezoid: ms, so a' = a)
+        # Step amount toward the target, mod 2**RAMP_W. Without the trapezoid it is also m'
+        # wherever a' is not forced to 0 (zero_fb: snaps and m' == 0), so a' = sign * amount;
+        # the trapezoid keeps a' = a = sign * ms.
+        amt_fb4 = Signal(RAMP_W)
+        ms4, trap4 = Signal(RAMP_W), Signal()
         bn_fb4 = Signal(RAMP_W)
         m.d.sync += [
             amt_fb4.eq(Mux(down, amt_d, amt_e)),
-            mx_fb4.eq(Mux(down, dn3, Mux(away & ~trap3, up3, ms3))),
+            ms4.eq(ms3), trap4.eq(trap3),
         ]
-        with m.If((~trap3 & (snap_fb | r0_3 | away)) | (down & dnpos & (bdn < 0))):
+        # brake: 0 when away (and r == 0, which snaps); max(brake - dn, 0) when down with
+        # dn > 0; else unchanged. A snap's 0 is applied a cycle later (bsnap4), off this
+        # cycle's longest path.
+        bsnap4 = Signal()
+        m.d.sync += bsnap4.eq(~trap3 & snap_fb)
+        with m.If((~trap3 & away) | (down & dnpos & (bdn < 0))):
             m.d.sync += bn_fb4.eq(0)
         with m.Elif(down & dnpos):
             m.d.sync += bn_fb4.eq(bdn)
@@ -366,9 +376,9 @@ class RampPipeline(wiring.Component):
         zero5 = Signal()
         m.d.sync += [
             amtx5.eq(Mux(raise_, up4, amt_fb4) ^ nv),
-            mx5.eq(Mux(raise_, up4, mx_fb4) ^ na),
+            mx5.eq(Mux(raise_, up4, Mux(trap4, ms4, amt_fb4)) ^ na),
             zero5.eq(Mux(raise_, snap_up4, zero_fb4)),
-            bn5.eq(Mux(raise_, bn_up4, bn_fb4)),
+            bn5.eq(Mux(raise_, bn_up4, Mux(bsnap4, 0, bn_fb4))),
         ]
 
         # 5 -> 6: v + sign * amount = v + amtx5 + neg; a' = sign * m' = mx5 + neg. The zero

@@ -3,7 +3,8 @@ model ``sim.model.ramp.ramp_tick``, with the documented latency.
 
 Cycle convention: drive the operands of cycle ``c``, read the outputs of cycle ``c``, tick.
 Operands that enter with ``in_valid`` in cycle ``c`` must come out with ``out_valid`` in cycle
-``c + RAMP_LATENCY``; one axis may enter every cycle.
+``c + RAMP_LATENCY``; one axis may enter every cycle. ``vel_next_zero`` must equal
+``vel_next == 0`` in every cycle.
 
 Operand domain: what the datapath can feed (hdl/datapath.py): ``accel = reg32 << 6`` so
 ``accel < 2**38``, ``jerk = reg32`` so ``jerk < 2**32``; velocity and target anywhere in
@@ -58,7 +59,6 @@ def run_pipeline(ops: list[Op | None], flush: set[int] = frozenset()) -> list[di
     cycles of ``flush``; return the outputs of every cycle up to ``len(ops) + RAMP_LATENCY``."""
     dut = RampPipeline()
     outs: list[dict] = []
-    has_zero = hasattr(dut, "vel_next_zero")
 
     async def bench(ctx):
         for c in range(len(ops) + RAMP_LATENCY + 1):
@@ -75,9 +75,8 @@ def run_pipeline(ops: list[Op | None], flush: set[int] = frozenset()) -> list[di
                 ctx.set(dut.vel, (c * 0x1234567) & VEL_MAX)
                 ctx.set(dut.a, -c)
             out = {name: ctx.get(getattr(dut, name)) for name in
-                   ("out_valid", "out_stop", "out_axis", "vel_next", "a_next", "brake_next")}
-            if has_zero:
-                out["vel_next_zero"] = ctx.get(dut.vel_next_zero)
+                   ("out_valid", "out_stop", "out_axis", "vel_next", "a_next", "brake_next",
+                    "vel_next_zero")}
             outs.append(out)
             await ctx.tick()
 
@@ -105,9 +104,9 @@ def check(ops: list[Op | None], flush: set[int] = frozenset()) -> int:
         assert out["out_valid"] == int(valid), (
             f"cycle {c}: out_valid {out['out_valid']}, expected {int(valid)} "
             f"(op entered in cycle {src}: {op}, flush cycles {sorted(flush)})")
-        if "vel_next_zero" in out:
-            assert out["vel_next_zero"] == int(out["vel_next"] == 0), (
-                f"cycle {c}: vel_next_zero {out['vel_next_zero']} with vel_next {out['vel_next']}")
+        # the registered zero flag agrees with the velocity in every cycle, valid or not
+        assert out["vel_next_zero"] == int(out["vel_next"] == 0), (
+            f"cycle {c}: vel_next_zero {out['vel_next_zero']} with vel_next {out['vel_next']}")
         if not valid:
             continue
         got = (out["vel_next"], out["a_next"], out["brake_next"])
