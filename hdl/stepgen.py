@@ -39,7 +39,7 @@ full length.
 
 from __future__ import annotations
 
-from amaranth import Module, Mux, Signal, signed
+from amaranth import Cat, Module, Mux, Signal, signed
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -48,6 +48,7 @@ from sw.formats import POSITION, STEP_TIMING
 __all__ = ["StepGen"]
 
 _T = STEP_TIMING.width
+_P = POSITION.width
 
 
 class StepGen(wiring.Component):
@@ -97,8 +98,8 @@ class StepGen(wiring.Component):
         #   (``~pos`` on block, ``~cmd`` on a drop, -+1 with every rise), so that
         #   ``diff = cmd + ntarget + 1`` is one carry chain and the drop needs no adder. It is
         #   stored inverted so the chain needs no inverter in front of it.
-        # * ``due`` (``diff != 0``) is an equality test of ``cmd`` and ``~ntarget``, beside the
-        #   chain instead of after it; only the sign of ``diff`` waits for the carry.
+        # * ``due`` (``diff != 0``) comes from carry chains beside the subtraction (``cmd``
+        #   neither above nor below ``target``), not from a 32-bit OR tree after it.
         # * A timer holds the raw timing value ``v`` and stands for ``max(v, 1) - 1``
         #   (``t_high``: for ``max(v, 1)``): a value <= 1 reads as 0, so a load needs neither
         #   the "0 acts as 1" mux nor a decrement; a timer counts down only while above 1.
@@ -116,8 +117,9 @@ class StepGen(wiring.Component):
             return t[1:] == 0
 
         # ~(slip + pos) [steps], 32-bit wrap-around; slip = 0 and pos = 0 at reset
-        ntarget = Signal(signed(POSITION.width), init=-1)
-        diff = Signal(signed(POSITION.width))
+        ntarget = Signal(_P, init=(1 << _P) - 1)
+        diff = Signal(_P + 1)  # cmd - target as cmd + ~target + 1: bit 31 sign, bit 32 carry
+        diff_1 = Signal(_P + 1)  # cmd - target - 1 as cmd + ~target: bit 32 carry
         due = Signal()
         back = Signal()  # diff < 0 (when due): the pending step is toward -
         drop = Signal()
@@ -129,10 +131,20 @@ class StepGen(wiring.Component):
         fall = Signal()
         hold_done = Signal()  # t_hold == 0
         setup_done = Signal()  # t_setup == 0
+        # ntarget is unsigned on purpose: ``as_unsigned()`` of a signed port comes out of the
+        # Verilog backend as the bare signed name, and a 33-bit sum of two signed names would
+        # be sign-extended by Verilog (not by the Amaranth simulator). One unsigned operand
+        # makes the Verilog sum unsigned too.
+        cmd_u = self.cmd.as_unsigned()
         m.d.comb += [
-            diff.eq(self.cmd + ntarget + 1),
-            due.eq((self.cmd ^ ntarget) != -1),
-            back.eq(diff[-1]),
+            # the + 1 as a carry into bit 0, so that this is one adder and not (cmd + ntarget) + 1
+            # sharing diff_1's sum bits
+            diff.eq((Cat(1, cmd_u) + Cat(1, ntarget))[1:]),
+            diff_1.eq(cmd_u + ntarget),
+            # cmd != target: not (cmd >= target and cmd <= target), unsigned, from the carries
+            # out of the two sums: two bare carry chains.
+            due.eq(~diff[_P] | diff_1[_P]),
+            back.eq(diff[_P - 1]),
             drop.eq(due & Mux(back, self.inhibit_neg, self.inhibit_pos)),
             pending.eq(due & ~Mux(back, self.inhibit_neg, self.inhibit_pos)),
             dir_ok.eq(back ^ self.dir),

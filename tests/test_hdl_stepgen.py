@@ -14,9 +14,12 @@ Cycle convention: the testbench drives the inputs of cycle ``c``, reads the outp
 from __future__ import annotations
 
 import random
+import shutil
+import subprocess
 from dataclasses import dataclass
 
 import pytest
+from amaranth.back import verilog
 from amaranth.sim import Simulator
 
 from hdl.stepgen import StepGen
@@ -275,3 +278,64 @@ def test_full_range_timing_values():
     )
     inp.timing["step_len"] = [0] * 300 + [37] * (n - 300)
     check_against_references(inp, "large timings")
+
+
+_TB = """
+module tb;
+  reg clk = 0, rst = 0;
+  reg [31:0] cmd;
+  reg [15:0] step_len, step_space, dir_setup, dir_hold;
+  reg inhibit_pos, inhibit_neg, block;
+  wire step, dir, timing_wait;
+  wire [31:0] pos;
+  stepgen dut(.clk(clk), .rst(rst), .cmd(cmd), .step_len(step_len), .step_space(step_space),
+              .dir_setup(dir_setup), .dir_hold(dir_hold), .inhibit_pos(inhibit_pos),
+              .inhibit_neg(inhibit_neg), .block(block), .step(step), .dir(dir), .pos(pos),
+              .timing_wait(timing_wait));
+  reg [98:0] stim [0:N - 1];
+  integer c, f;
+  initial begin
+    $readmemh("stim.hex", stim);
+    f = $fopen("out.txt", "w");
+    for (c = 0; c < N; c = c + 1) begin
+      {block, inhibit_neg, inhibit_pos, dir_hold, dir_setup, step_space, step_len, cmd} = stim[c];
+      #1 $fwrite(f, "%0d %0d %0d %0d\\n", step, dir, pos, timing_wait);
+      #1 clk = 1;
+      #1 clk = 0;
+    end
+    $fclose(f);
+    $finish;
+  end
+endmodule
+"""
+
+
+@pytest.mark.skipif(shutil.which("iverilog") is None, reason="Icarus Verilog not installed")
+def test_generated_verilog_matches_reference(tmp_path):
+    """The Verilog the core is built from (Icarus), not only the Amaranth simulation: the two
+    can disagree, e.g. on the extension of a signed operand in a wider sum."""
+    inp = random_inputs(11, 6000)
+    n = len(inp)
+    (tmp_path / "stepgen.v").write_text(verilog.convert(StepGen(), name="stepgen", emit_src=False))
+    (tmp_path / "tb.v").write_text(_TB.replace("N - 1", str(n - 1)).replace("< N", f"< {n}"))
+    rows = []
+    for c in range(n):
+        word = inp.cmd[c] & 0xFFFFFFFF
+        for k, name in enumerate(TIMINGS):
+            word |= inp.timing[name][c] << (32 + 16 * k)
+        for k, name in enumerate(LEVELS):
+            word |= inp.level[name][c] << (96 + k)
+        rows.append(f"{word:025x}")
+    (tmp_path / "stim.hex").write_text("\n".join(rows) + "\n")
+    subprocess.run(["iverilog", "-g2012", "-o", "tb.vvp", "tb.v", "stepgen.v"], cwd=tmp_path,
+                   check=True, capture_output=True)
+    subprocess.run(["vvp", "-n", "tb.vvp"], cwd=tmp_path, check=True, capture_output=True)
+    got = [tuple(int(x) for x in line.split()) for line in
+           (tmp_path / "out.txt").read_text().splitlines()]
+    got = [(s, d, wrap32(p), w) for s, d, p, w in got]
+    ref = run_reference(inp)
+    assert len(got) == n, f"Icarus wrote {len(got)} cycles, expected {n}"
+    bad = first_mismatch(got, ref)
+    assert bad is None, (
+        f"cycle {bad}: Verilog (step, dir, pos, timing_wait) = {got[bad]}, reference {ref[bad]}; "
+        f"cmd={inp.cmd[bad]}")
