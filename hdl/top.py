@@ -164,11 +164,18 @@ class MotionCore(wiring.Component):
         m.d.comb += bank.irq_status.fifo_low.eq(fifo_low & en.fifo_low)
 
         # --- motion control and status -------------------------------------------------------
+        # The interlocks' stop reactions reach the datapath through one register: their logic
+        # (every fault source, its enable and reaction, the clear masks) and the datapath's
+        # (step generators, state, FIFO) would otherwise share one clock cycle. So a kill in
+        # cycle c blocks new step rises from c + 1 (no rise after c + 1): 3 cycles after the
+        # synchronised E-stop with the minimum debounce, the enables still drop in cycle c.
+        kill_q, stop_q = Signal(), Signal()
+        m.d.sync += [kill_q.eq(ilk.kill), stop_q.eq(ilk.stop_request)]
         ctrl = bank.ctrl
         m.d.comb += [
             dp.word_data.eq(bank.seg_data.word), dp.word_stb.eq(bank.seg_data.stb),
             dp.start.eq(ctrl.start), dp.stop.eq(ctrl.stop), dp.abort.eq(ctrl.abort),
-            dp.kill.eq(ilk.kill), dp.stop_request.eq(ilk.stop_request),
+            dp.kill.eq(kill_q), dp.stop_request.eq(stop_q),
             dp.inhibit_pos.eq(ilk.inhibit_pos), dp.inhibit_neg.eq(ilk.inhibit_neg),
             bank.config.axes.eq(n),
             bank.config.fifo_depth_log2.eq(self.fifo_depth.bit_length() - 1),

@@ -205,7 +205,9 @@ class CoreModel(RegisterSide):
                 feed.append((("inhibit_neg", a), out["inhibit_neg"] >> a & 1))
             for key, v in feed:
                 if self._dp_levels.get(key, 0) != v:
-                    dp.set_level(c, key[0], v, key[1])
+                    # kill / stop_request pass one register in the top (hdl.top): from c + 1
+                    delay = 1 if key[0] in ("kill", "stop_request") else 0
+                    dp.set_level(c + delay, key[0], v, key[1])
                     self._dp_levels[key] = v
         fifo_low = int(dp.fifo_level() < b.field("FIFO_LOW_WATER", "records"))
         irq = out["irq"] | (fifo_low & b.field("IRQ_ENABLE", "fifo_low"))
