@@ -59,8 +59,8 @@ class AXI4LiteSlave(wiring.Component):
     high while the response is taken in the same cycle.
 
     WSTRB is honoured: a partial write changes only the enabled bytes of the register (the bank
-    does the read-modify-write); a strobe register fires on any enabled byte, with 0 in the
-    disabled bytes; WSTRB = 0 changes nothing and answers OKAY.
+    enables only those bytes' flip-flops); a strobe register fires on any enabled byte, with 0
+    in the disabled bytes; WSTRB = 0 changes nothing and answers OKAY.
 
     BRESP / RRESP: SLVERR (0b10) for unmapped addresses and for writes to registers without a
     writable field (nothing changes; unmapped reads return 0); OKAY otherwise. AxPROT is

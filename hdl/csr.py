@@ -108,7 +108,7 @@ def _lane_bits(reg: Register, lane: int) -> int:
     return sum(f.mask for f in reg.fields) >> (8 * lane) & 0xFF
 
 
-def _reset_word(reg: Register) -> int:
+def _reset_word(reg: Register) -> int:  # as a 32-bit word
     return sum((f.reset & ((1 << f.width) - 1)) << f.offset for f in reg.fields)
 
 
@@ -131,11 +131,11 @@ class CSRBank(wiring.Component):
     external_w1c : iterable of str
         Names of ``W1C`` registers whose flags live in the fabric (see below).
     readback_ram : bool
-        Read the registers made of whole-byte ``RW`` fields back from a block-RAM copy
-        (256 x 32: two iCE40 SB_RAM40_4K, one ECP5 DP16KD) instead of through the read
-        multiplexer: about a third of the bank's LUTs. Same cycle behaviour either way; with
-        it, ``r_data`` comes from the RAM's output through one LUT rather than from a
-        flip-flop.
+        Read the registers made of whole-byte ``RW`` fields back from a block-RAM copy, and
+        keep the read-only pairs' shadows there, instead of a read multiplexer and 32 flip-flops
+        per shadow (the 4-axis map: a 256 x 32 RAM, two iCE40 SB_RAM40_4K or one ECP5 DP16KD,
+        for ~460 LUT4 and ~65 FF less). Same behaviour in every cycle either way; with it,
+        ``r_data`` is the RAM's output through one LUT rather than a flip-flop's.
 
     Members
     -------
@@ -210,33 +210,27 @@ class CSRBank(wiring.Component):
         ram_pairs = [w for w in self.regmap.wide.values()
                      if self.readback_ram and w.access is Access.R]
         for wide in self.regmap.wide.values():
-            if wide in ram_pairs:
-                continue
-            if wide.access is Access.R:
+            name = wide.name.lower()
+            if wide.access is not Access.R:
+                pending_lo[wide.name] = Signal(32, init=wide.lo.reset, name=f"{name}_pending_lo")
+            elif wide not in ram_pairs:
                 shadow_hi[wide.name] = Signal(32, init=wide.hi.reset & 0xFFFF_FFFF,
-                                              name=f"{wide.name.lower()}_shadow_hi")
-            else:
-                pending_lo[wide.name] = Signal(32, init=wide.lo.reset,
-                                               name=f"{wide.name.lower()}_pending_lo")
+                                              name=f"{name}_shadow_hi")
 
         # --- address decode --------------------------------------------------------------
         # Shared, not one comparator per register: the word address splits into a block
         # (the global block, one per axis) and an offset inside it, each decoded once to
         # one-hot; a register's select is then one AND of the two.
-        off_bits = min(_BLOCK_BITS, self.addr_width)
-        offset, block = bus.addr[:off_bits], bus.addr[off_bits:]
-        words = {reg.name: reg.offset // 4 for reg in regs}
-        off_hot = {o: Signal(name=f"off_is_{o}")
-                   for o in sorted({w & ((1 << off_bits) - 1) for w in words.values()})}
-        blk_hot = {b: Signal(name=f"block_is_{b}")
-                   for b in sorted({w >> off_bits for w in words.values()})}
+        nb = min(_BLOCK_BITS, self.addr_width)
+        offset, block = bus.addr[:nb], bus.addr[nb:]
+        where = {reg.name: divmod(reg.offset // 4, 1 << nb) for reg in regs}  # (block, offset)
+        blk_hot = {b: Signal(name=f"block_is_{b}") for b in sorted({b for b, _ in where.values()})}
+        off_hot = {o: Signal(name=f"off_is_{o}") for o in sorted({o for _, o in where.values()})}
         m.d.comb += [s.eq(offset == o) for o, s in off_hot.items()]
         m.d.comb += [s.eq(block == b) if len(block) else s.eq(1) for b, s in blk_hot.items()]
-        sel = {}
-        for reg in regs:
-            w = words[reg.name]
-            s = sel[reg.name] = Signal(name=f"{reg.name.lower()}_sel")
-            m.d.comb += s.eq(blk_hot[w >> off_bits] & off_hot[w & ((1 << off_bits) - 1)])
+        sel = {r.name: Signal(name=f"{r.name.lower()}_sel") for r in regs}
+        for name, (b, o) in where.items():
+            m.d.comb += sel[name].eq(blk_hot[b] & off_hot[o])
         mapped, writable = Signal(), Signal()
         m.d.comb += [
             mapped.eq(Cat(*sel.values()).any()),

@@ -439,3 +439,8 @@ def test_readback_ram_and_read_mux_agree_on_every_port_every_cycle() -> None:
     sim.add_clock(1e-8)
     sim.add_testbench(bench)
     sim.run()
+
+
+def test_readback_ram_argument_is_validated() -> None:
+    with pytest.raises(TypeError, match="Read-back RAM must be a bool, not 1"):
+        CSRBank(readback_ram=1)  # type: ignore[arg-type]
