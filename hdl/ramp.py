@@ -258,8 +258,6 @@ class RampPipeline(wiring.Component):
         ]
 
         # 2 -> 3: candidate accelerations (toward the target), r against the limits
-        nrx2 = Signal(signed(VW + 1))  # nr as a signed value, -r - 1
-        m.d.comb += nrx2.eq(Cat(nr2, Const(1, 1)).as_signed())
         nr3, ms3, up3, dn3 = Signal(VW), Signal(signed(MW)), Signal(signed(MW)), Signal(signed(MW))
         bm3 = Signal(signed(MW + 1))
         A3, b3 = Signal(RAMP_ACCEL_W), Signal(RAMP_W)
@@ -276,10 +274,11 @@ class RampPipeline(wiring.Component):
             # ~nr2 = r: the inversion folds into the mux
             alt3.eq(Mux(trap2, Mux(A0_2 | rleA, ~nr2, A2), Mux(rleJ, ~nr2, J2))),
         ]
-        m.d.comb += [
-            rleA.eq(_add1(m, A2, nrx2, VW + 2) >= 0),  # A - r >= 0
-            rleJ.eq(_add1(m, J2, nrx2, VW + 2) >= 0),  # J - r >= 0
-        ]
+        # r <= X for X < 2**w: r's bits from w up are 0 and X - r[:w] >= 0 (w + 1 bits)
+        def r_le(x, w):
+            nr_lo = Cat(nr2[:w], Const(1, 1)).as_signed()  # -r[:w] - 1
+            return nr2[w:].all() & (_add1(m, x, nr_lo, w + 2) >= 0)
+        m.d.comb += [rleA.eq(r_le(A2, RAMP_ACCEL_W)), rleJ.eq(r_le(J2, RAMP_JERK_W))]
 
         # 3 -> 4: resolve every branch but "raise". With r = 0, away = ms < 0, hold = r >= bm:
         #   away:  m' = min(up, 0); it creeps (min(r, J)) when up >= 0 and then snaps iff r <= J
@@ -298,7 +297,9 @@ class RampPipeline(wiring.Component):
         bdn = Signal(signed(MW + 1))
         m.d.comb += [
             r3.eq(~nr3), nrx3.eq(Cat(nr3, Const(1, 1)).as_signed()),
-            away.eq(ms3 < 0), upneg.eq(up3 < 0), upleA.eq(up3 <= A3),
+            away.eq(ms3 < 0), upneg.eq(up3 < 0),
+            # A < 2**RAMP_ACCEL_W: compare only the low bits
+            upleA.eq((up3 < 0) | ((up3[RAMP_ACCEL_W:] == 0) & (up3[:RAMP_ACCEL_W] <= A3))),
             q.eq(nrx3 + bm3), hold.eq(q < 0), req.eq(r3 == bm3),
             dnpos.eq(dn3 > 0), dnger.eq(_add1(m, dn3, nrx3, MW + 2) >= 0), bdn.eq(b3 - dn3),
         ]
