@@ -6,9 +6,9 @@ timing, plus a byte mask and an error flag (which the AXI4-Lite slave turns into
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
-from amaranth.hdl import Cat, Const, Module, Mux, Signal, signed, unsigned
+from amaranth.hdl import Cat, Const, Module, Mux, Signal, Value, signed, unsigned
 from amaranth.lib import wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
@@ -231,11 +231,19 @@ class CSRBank(wiring.Component):
         sel = {r.name: Signal(name=f"{r.name.lower()}_sel") for r in regs}
         for name, (b, o) in where.items():
             m.d.comb += sel[name].eq(blk_hot[b] & off_hot[o])
+
+        def any_of(names: Iterable[str]) -> Value:
+            # The address is one of these registers: per block an OR of offset lines (the
+            # axis blocks share theirs), not an OR of every register's select.
+            offs: dict[int, set[int]] = {}
+            for name in names:
+                offs.setdefault(where[name][0], set()).add(where[name][1])
+            return Cat(*(blk_hot[b] & Cat(*(off_hot[o] for o in sorted(os))).any()
+                         for b, os in sorted(offs.items()))).any()
+
         mapped, writable = Signal(), Signal()
-        m.d.comb += [
-            mapped.eq(Cat(*sel.values()).any()),
-            writable.eq(Cat(*(sel[r.name] for r in regs if r.writable)).any()),
-        ]
+        m.d.comb += [mapped.eq(any_of(where)),
+                     writable.eq(any_of(r.name for r in regs if r.writable))]
         wd = Signal(32)  # the written data with disabled bytes zeroed (strobes, W1C clears)
         m.d.comb += wd.eq(bus.w_data & Cat(*(bus.w_mask[i].replicate(8) for i in range(4))))
 
@@ -263,7 +271,7 @@ class CSRBank(wiring.Component):
         with m.If(bus.r_stb):
             m.d.sync += [r_reg.eq(r_next), bus.r_err.eq(~mapped)]
         if mirror or held:
-            self._readback_ram(m, mirror, ram_pairs, sel, written, r_reg)
+            self._readback_ram(m, mirror, ram_pairs, sel, any_of, written, r_reg)
         else:
             m.d.comb += bus.r_data.eq(r_reg)
         for wide in self.regmap.wide.values():
@@ -284,7 +292,8 @@ class CSRBank(wiring.Component):
 
     def _readback_ram(
         self, m: Module, mirror: list[Register], pairs: list[WideValue],
-        sel: dict[str, Signal], written: dict[str, Signal], r_reg: Signal,
+        sel: dict[str, Signal], any_of: Callable[[Iterable[str]], Value],
+        written: dict[str, Signal], r_reg: Signal,
     ) -> None:
         """A RAM for reads: no 32-bit read mux for the whole-byte RW registers, no shadows.
 
@@ -309,7 +318,7 @@ class CSRBank(wiring.Component):
         was_written, hit_lane, ram_valid, latch = Signal(), Signal(4), Signal(), Signal()
         m.d.comb += [
             was_written.eq(Cat(*(sel[r.name] & written[r.name] for r in mirror + held)).any()),
-            latch.eq(bus.r_stb & Cat(*(sel[w.lo.name] for w in pairs)).any()),
+            latch.eq(bus.r_stb & any_of(w.lo.name for w in pairs)),
         ]
         for reg in mirror:
             with m.If(bus.w_stb & sel[reg.name]):
@@ -317,14 +326,12 @@ class CSRBank(wiring.Component):
         for w in pairs:
             with m.If(bus.r_stb & sel[w.lo.name]):
                 m.d.sync += written[w.hi.name].eq(1)
-        lanes = [Cat(*(sel[r.name] for r in mirror if _lane_bits(r, k))).any()
-                 for k in range(4)]
-        reset_one = [Cat(*(sel[r.name] for r in mirror if _reset_word(r) >> i & 1)).any()
-                     for i in range(32)]
+        lanes = [any_of(r.name for r in mirror if _lane_bits(r, k)) for k in range(4)]
+        reset_one = [any_of(r.name for r in mirror if _reset_word(r) >> i & 1) for i in range(32)]
         bus_data = Cat(*(Mux(bus.w_mask[i // 8], bus.w_data[i], reset_one[i])
                          for i in range(32)))
-        shadow_addr = Cat(*(Cat(*(sel[w.lo.name] for w in pairs
-                                  if words[w.hi.name] >> j & 1)).any() for j in range(abits)))
+        shadow_addr = Cat(*(any_of(w.lo.name for w in pairs if words[w.hi.name] >> j & 1)
+                            for j in range(abits)))
         shadow_data = Cat(*(Cat(*(sel[w.lo.name] & self.port(w.name).value[32 + i]
                                   for w in pairs)).any() for i in range(32)))
         m.d.comb += [
