@@ -85,8 +85,8 @@ def run(out_dir: Path = OUT_DIR) -> dict[str, Any]:
             continue
         d = json.loads(p.read_text())
         synth[d["target"]] = {k: d.get(k) for k in (
-            "luts", "ffs", "brams", "dsps", "logic_cells", "fits", "fmax_mhz", "fmax_target_mhz",
-            "params")}
+            "luts", "ffs", "brams", "dsps", "logic_cells", "logic_cells_available", "fits",
+            "fmax_mhz", "fmax_target_mhz", "params")}
     print(f"{'fabric':<10} {'cycles':>10} {'wall s':>8} {'cycles/s':>10} {'waypoint err':>13} "
           f"{'max|err| steps':>15} {'edges vs model (mismatches)':>28}")
     for r in rows:

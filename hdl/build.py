@@ -14,7 +14,7 @@ from amaranth.back import verilog
 
 from .top import MotionCore
 
-__all__ = ["HARDWARE", "ICE40", "generate", "main"]
+__all__ = ["HARDWARE", "ICE40", "ICE40_1AXIS", "generate", "main"]
 
 HARDWARE = {"clk_hz": 50_000_000, "tick_log2": 10, "axes": 4, "fifo_depth": 256}
 """Parameters of the hardware build (the ECP5 figures of ``python -m sim.synth``)."""
@@ -22,6 +22,10 @@ HARDWARE = {"clk_hz": 50_000_000, "tick_log2": 10, "axes": 4, "fifo_depth": 256}
 ICE40 = {**HARDWARE, "fifo_depth": 64}
 """Parameters of the iCE40 HX8K build: a 64-record segment FIFO (8 of the 32 SB_RAM40_4K
 instead of all 32), the rest as :data:`HARDWARE`."""
+
+ICE40_1AXIS = {**ICE40, "axes": 1}
+""":data:`ICE40` with one axis: how much of the core an HX8K holds (the 4-axis build does not
+fit it; ``python -m sim.synth`` reports both)."""
 
 
 def generate(out: Path, name: str = "motion_core", **params: int) -> Path:
