@@ -24,7 +24,8 @@ Cycle rules (the golden model ``sim.model.datapath`` implements exactly these)
   (registered, so a ``vmax`` written in the tick cycle itself counts from the next tick on);
   on any axis beyond its ``vmax`` the
   new increment is not applied and a controlled stop starts from the current, legal velocity.
-  A jog target beyond ``vmax`` is refused at ``jog_start`` (the axis keeps its old target).
+  A jog target beyond ``vmax`` is refused at ``jog_start`` (the axis keeps its old target);
+  that compare is registered too (``jog_vel`` and ``vmax`` of the cycle before the strobe).
   A step timing value of 0 also raises ``bad_value`` (it acts as 1).
 - Ramp sequence: one pipelined ramp unit is time-shared. A tick in Jog or Stop feeds axis 0's
   operands (velocity, target, limits, S-curve state) in the tick cycle and axis ``i``'s in
@@ -236,7 +237,12 @@ class MotionDatapath(wiring.Component):
         bad_adv = Signal(n)
         bad_load = Signal(n)
         m.d.sync += [bad_adv.eq(bad_adv_now), bad_load.eq(bad_load_now)]
+        # registered as well: on the core, JOG_VEL / VMAX and the AXIS_CTRL strobe come from
+        # different bus writes, so the values compared in the cycle before a jog_start are the
+        # ones of its own cycle
+        bad_jog_now = Signal(n)
         bad_jog = Signal(n)
+        m.d.sync += bad_jog.eq(bad_jog_now)
         zero_timing = Signal(n)
         targets_zero = Signal()
         for i in range(n):
@@ -247,7 +253,7 @@ class MotionDatapath(wiring.Component):
                 bad_adv_now[i].eq(beyond(m, ip[i].vel_next, vm, sh_v, f"bad_adv{i}")),
                 # same scale: compare the raw 32-bit fields
                 bad_load_now[i].eq(beyond(m, fifo.rec_d1[i], vm, 0, f"bad_load{i}")),
-                bad_jog[i].eq(beyond(m, self.jog_vel[i], vm, 0, f"bad_jog{i}")),
+                bad_jog_now[i].eq(beyond(m, self.jog_vel[i], vm, 0, f"bad_jog{i}")),
                 zero_timing[i].eq((self.step_len[i] == 0) | (self.step_space[i] == 0)
                                   | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
                 ip[i].p0.eq(fifo.rec_p0[i]), ip[i].d1.eq(fifo.rec_d1[i]),

@@ -112,7 +112,9 @@ class ControlMixin:
                        for a in range(n))
 
         def bad_jog(a: int) -> bool:
-            return abs(self._p("jog_vel", a, x) << (ACC_FRAC - VELOCITY.frac)) > vmax_int(a)
+            # registered in the gateware too: jog_vel and vmax of the cycle before jog_start
+            c = max(x - 1, 0)
+            return abs(self._p("jog_vel", a, c) << (ACC_FRAC - VELOCITY.frac)) > vmax_int(a, c)
 
         if abort and not kill:
             self.blocks.append((x, x + 1))
