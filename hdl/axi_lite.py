@@ -116,7 +116,9 @@ class AXI4LiteSlave(wiring.Component):
             p["wready"].eq(~w_held),
             p["arready"].eq((~p["rvalid"] | p["rready"]) & (~want_w | prefer_read)),
             # CSR bus: one access per cycle.
-            csr.addr.eq(Mux(grant_r, p["araddr"][2:], waddr[2:])),
+            # each direction's own address: the bank decodes both while this arbitrates
+            csr.addr.eq(p["araddr"][2:]),
+            csr.w_addr.eq(waddr[2:]),
             csr.r_stb.eq(grant_r),
             csr.w_stb.eq(grant_w),
             csr.w_data.eq(Mux(w_held, w_data, p["wdata"])),

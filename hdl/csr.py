@@ -26,7 +26,12 @@ class CSRSignature(wiring.Signature):
     Members
     -------
     addr : Out(addr_width)
-        Word address (byte address >> 2).
+        Read word address (byte address >> 2), sampled with ``r_stb``.
+    w_addr : Out(addr_width)
+        Write word address, sampled with ``w_stb``. A separate line (amaranth-soc has one
+        ``addr``) so the bank decodes both while the AXI slave still arbitrates: the
+        read/write select then acts on the decoded lines, not before the decoder. ``r_stb``
+        and ``w_stb`` together only with ``addr == w_addr`` (the AXI slave never raises both).
     r_stb : Out(1)
         Read strobe. ``r_data`` and ``r_err`` are valid on the cycle after ``r_stb`` and hold
         until the next ``r_stb``.
@@ -34,7 +39,7 @@ class CSRSignature(wiring.Signature):
     r_err : In(1)
         The read address is unmapped (``r_data`` is 0).
     w_stb : Out(1)
-        Write strobe: ``addr``, ``w_data`` and ``w_mask`` are sampled in the same cycle. The
+        Write strobe: ``w_addr``, ``w_data`` and ``w_mask`` are sampled in the same cycle. The
         register's new value, and any strobe pulse, appear on the cycle after ``w_stb``; so does
         ``w_err``, which holds until the next ``w_stb``.
     w_data : Out(32)
@@ -49,7 +54,8 @@ class CSRSignature(wiring.Signature):
             raise TypeError(f"Address width must be a positive integer, not {addr_width!r}")
         self.addr_width = addr_width
         super().__init__({
-            "addr": Out(addr_width), "r_stb": Out(1), "r_data": In(32), "r_err": In(1),
+            "addr": Out(addr_width), "w_addr": Out(addr_width),
+            "r_stb": Out(1), "r_data": In(32), "r_err": In(1),
             "w_stb": Out(1), "w_data": Out(32), "w_mask": Out(4), "w_err": In(1),
         })
 
@@ -220,30 +226,42 @@ class CSRBank(wiring.Component):
         # --- address decode --------------------------------------------------------------
         # Shared, not one comparator per register: the word address splits into a block
         # (the global block, one per axis) and an offset inside it, each decoded once to
-        # one-hot; a register's select is then one AND of the two.
+        # one-hot; a register's select is then one AND of the two. Reads and writes have their
+        # own address and decoder (see CSRSignature).
         nb = min(_BLOCK_BITS, self.addr_width)
-        offset, block = bus.addr[:nb], bus.addr[nb:]
         where = {reg.name: divmod(reg.offset // 4, 1 << nb) for reg in regs}  # (block, offset)
-        blk_hot = {b: Signal(name=f"block_is_{b}") for b in sorted({b for b, _ in where.values()})}
-        off_hot = {o: Signal(name=f"off_is_{o}") for o in sorted({o for _, o in where.values()})}
-        m.d.comb += [s.eq(offset == o) for o, s in off_hot.items()]
-        m.d.comb += [s.eq(block == b) if len(block) else s.eq(1) for b, s in blk_hot.items()]
-        sel = {r.name: Signal(name=f"{r.name.lower()}_sel") for r in regs}
-        for name, (b, o) in where.items():
-            m.d.comb += sel[name].eq(blk_hot[b] & off_hot[o])
 
-        def any_of(names: Iterable[str]) -> Value:
-            # The address is one of these registers: per block an OR of offset lines (the
-            # axis blocks share theirs), not an OR of every register's select.
-            offs: dict[int, set[int]] = {}
-            for name in names:
-                offs.setdefault(where[name][0], set()).add(where[name][1])
-            return Cat(*(blk_hot[b] & Cat(*(off_hot[o] for o in sorted(os))).any()
-                         for b, os in sorted(offs.items()))).any()
+        def decoder(addr: Value, kind: str) -> tuple[dict[str, Signal],
+                                                     Callable[[Iterable[str]], Value]]:
+            offset, block = addr[:nb], addr[nb:]
+            blk_hot = {b: Signal(name=f"{kind}_block_is_{b}")
+                       for b in sorted({b for b, _ in where.values()})}
+            off_hot = {o: Signal(name=f"{kind}_off_is_{o}")
+                       for o in sorted({o for _, o in where.values()})}
+            m.d.comb += [s.eq(offset == o) for o, s in off_hot.items()]
+            m.d.comb += [s.eq(block == b) if len(block) else s.eq(1)
+                         for b, s in blk_hot.items()]
+            sel = {r.name: Signal(name=f"{r.name.lower()}_{kind}_sel") for r in regs}
+            for name, (b, o) in where.items():
+                m.d.comb += sel[name].eq(blk_hot[b] & off_hot[o])
+
+            def any_of(names: Iterable[str]) -> Value:
+                # The address is one of these registers: per block an OR of offset lines
+                # (the axis blocks share theirs), not an OR of every register's select.
+                offs: dict[int, set[int]] = {}
+                for name in names:
+                    offs.setdefault(where[name][0], set()).add(where[name][1])
+                return Cat(*(blk_hot[b] & Cat(*(off_hot[o] for o in sorted(os))).any()
+                             for b, os in sorted(offs.items()))).any()
+
+            return sel, any_of
+
+        sel, any_of = decoder(bus.addr, "r")
+        sel_w, any_w = decoder(bus.w_addr, "w")
 
         mapped, writable = Signal(), Signal()
         m.d.comb += [mapped.eq(any_of(where)),
-                     writable.eq(any_of(r.name for r in regs if r.writable))]
+                     writable.eq(any_w(r.name for r in regs if r.writable))]
         wd = Signal(32)  # the written data with disabled bytes zeroed (strobes, W1C clears)
         m.d.comb += wd.eq(bus.w_data & Cat(*(bus.w_mask[i].replicate(8) for i in range(4))))
 
@@ -271,7 +289,8 @@ class CSRBank(wiring.Component):
         with m.If(bus.r_stb):
             m.d.sync += [r_reg.eq(r_next), bus.r_err.eq(~mapped)]
         if mirror or held:
-            self._readback_ram(m, mirror, ram_pairs, sel, any_of, written, r_reg)
+            self._readback_ram(m, mirror, ram_pairs, (sel, sel_w), (any_of, any_w), written,
+                               r_reg)
         else:
             m.d.comb += bus.r_data.eq(r_reg)
         for wide in self.regmap.wide.values():
@@ -284,7 +303,7 @@ class CSRBank(wiring.Component):
             m.d.sync += bus.w_err.eq(~writable)
         for reg in regs:
             hit = Signal(name=f"{reg.name.lower()}_w_hit")
-            m.d.comb += hit.eq(bus.w_stb & sel[reg.name])
+            m.d.comb += hit.eq(bus.w_stb & sel_w[reg.name])
             self._write_rw(m, reg, hit, pending_lo)
             if reg.wide is None:
                 self._strobes_and_flags(m, reg, hit, wd)
@@ -292,7 +311,8 @@ class CSRBank(wiring.Component):
 
     def _readback_ram(
         self, m: Module, mirror: list[Register], pairs: list[WideValue],
-        sel: dict[str, Signal], any_of: Callable[[Iterable[str]], Value],
+        sels: tuple[dict[str, Signal], dict[str, Signal]],
+        anys: tuple[Callable[[Iterable[str]], Value], Callable[[Iterable[str]], Value]],
         written: dict[str, Signal], r_reg: Signal,
     ) -> None:
         """A RAM for reads: no 32-bit read mux for the whole-byte RW registers, no shadows.
@@ -309,6 +329,7 @@ class CSRBank(wiring.Component):
         and ``written`` of ``_HI`` tells the shadow's reset value apart until then.
         """
         bus = self.bus
+        (sel, sel_w), (any_of, any_w) = sels, anys  # read side, write side
         held = [w.hi for w in pairs]
         words = {reg.name: reg.offset // 4 for reg in mirror + held}
         abits = max(words.values()).bit_length() or 1
@@ -316,18 +337,20 @@ class CSRBank(wiring.Component):
         wp = mem.write_port(granularity=8)
         rp = mem.read_port()  # not transparent: a read in a write's cycle sees the old value
         was_written, hit_lane, ram_valid, latch = Signal(), Signal(4), Signal(), Signal()
+        w_was_written = Signal()  # the same for the write address
         m.d.comb += [
             was_written.eq(Cat(*(sel[r.name] & written[r.name] for r in mirror + held)).any()),
+            w_was_written.eq(Cat(*(sel_w[r.name] & written[r.name] for r in mirror)).any()),
             latch.eq(bus.r_stb & any_of(w.lo.name for w in pairs)),
         ]
         for reg in mirror:
-            with m.If(bus.w_stb & sel[reg.name]):
+            with m.If(bus.w_stb & sel_w[reg.name]):
                 m.d.sync += written[reg.name].eq(1)
         for w in pairs:
             with m.If(bus.r_stb & sel[w.lo.name]):
                 m.d.sync += written[w.hi.name].eq(1)
-        lanes = [any_of(r.name for r in mirror if _lane_bits(r, k)) for k in range(4)]
-        reset_one = [any_of(r.name for r in mirror if _reset_word(r) >> i & 1) for i in range(32)]
+        lanes = [any_w(r.name for r in mirror if _lane_bits(r, k)) for k in range(4)]
+        reset_one = [any_w(r.name for r in mirror if _reset_word(r) >> i & 1) for i in range(32)]
         bus_data = Cat(*(Mux(bus.w_mask[i // 8], bus.w_data[i], reset_one[i])
                          for i in range(32)))
         shadow_addr = Cat(*(any_of(w.lo.name for w in pairs if words[w.hi.name] >> j & 1)
@@ -335,9 +358,9 @@ class CSRBank(wiring.Component):
         shadow_data = Cat(*(Cat(*(sel[w.lo.name] & self.port(w.name).value[32 + i]
                                   for w in pairs)).any() for i in range(32)))
         m.d.comb += [
-            hit_lane.eq(Cat(*(bus.w_stb & lanes[k] & (bus.w_mask[k] | ~was_written)
+            hit_lane.eq(Cat(*(bus.w_stb & lanes[k] & (bus.w_mask[k] | ~w_was_written)
                               for k in range(4)))),
-            wp.addr.eq(Mux(latch, shadow_addr, bus.addr[:abits])),
+            wp.addr.eq(Mux(latch, shadow_addr, bus.w_addr[:abits])),
             wp.en.eq(hit_lane | latch.replicate(4)),
             wp.data.eq(Mux(latch, shadow_data, bus_data)),
             rp.addr.eq(bus.addr[:abits]), rp.en.eq(bus.r_stb),

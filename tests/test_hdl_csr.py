@@ -33,7 +33,7 @@ class Bus:
 
     async def write(self, addr: int, data: int, mask: int = 0xF) -> bool:
         b = self.dut.bus
-        self.ctx.set(b.addr, addr >> 2)
+        self.ctx.set(b.w_addr, addr >> 2)
         self.ctx.set(b.w_data, data)
         self.ctx.set(b.w_mask, mask)
         self.ctx.set(b.w_stb, 1)
@@ -151,7 +151,7 @@ def test_w1c_set_by_fabric_cleared_by_one_set_wins() -> None:
 def test_strobes_pulse_one_cycle_after_the_write_and_read_zero() -> None:
     async def tb(ctx, dut, bus: Bus) -> None:
         b = dut.bus
-        ctx.set(b.addr, REGMAP.by_name("CTRL").offset >> 2)
+        ctx.set(b.w_addr, REGMAP.by_name("CTRL").offset >> 2)
         ctx.set(b.w_data, 0b0101)
         ctx.set(b.w_mask, 0xF)
         ctx.set(b.w_stb, 1)
@@ -389,6 +389,7 @@ def test_read_and_write_in_one_cycle_read_the_old_value(readback_ram: bool) -> N
                  ("OUTPUTS", 1, 0xF, 0, 1)]
         for name, data, mask, old, new in cases:
             ctx.set(b.addr, REGMAP.by_name(name).offset >> 2)
+            ctx.set(b.w_addr, REGMAP.by_name(name).offset >> 2)
             ctx.set(b.w_data, data)
             ctx.set(b.w_mask, mask)
             ctx.set(b.w_stb, 1)
@@ -415,19 +416,24 @@ def test_readback_ram_and_read_mux_agree_on_every_port_every_cycle() -> None:
     ports = [(pa, pb, mem.flow) for (_, mem, pa), (_, _, pb)
              in zip(a.signature.flatten(a), b.signature.flatten(b), strict=True)]
     words = [r.offset >> 2 for r in REGMAP] + [u >> 2 for u in UNMAPPED]
-    addr_a, addr_b = a.bus.addr, b.bus.addr
+    addrs = [(a.bus.addr, b.bus.addr), (a.bus.w_addr, b.bus.w_addr)]
 
     async def bench(ctx) -> None:
         diffs = []
         for cycle in range(1500):
             for pa, pb, flow in ports:
-                if flow is In and pa is not addr_a:
+                if flow is In and all(pa is not x for x, _ in addrs):
                     v = rng.getrandbits(len(pa)) if rng.random() < 0.3 else ctx.get(pa)
                     ctx.set(pa, v)
                     ctx.set(pb, v)
+            # reads and writes at map addresses (and unmapped); both strobes at once only at
+            # one address, as CSRSignature requires
+            both = ctx.get(a.bus.r_stb) and ctx.get(a.bus.w_stb)
             addr = rng.choice(words)
-            ctx.set(addr_a, addr)
-            ctx.set(addr_b, addr)
+            for addr_a, addr_b in addrs:
+                ctx.set(addr_a, addr)
+                ctx.set(addr_b, addr)
+                addr = addr if both else rng.choice(words)
             ctx.set(cd.rst, rng.random() < 0.01)
             await ctx.tick()
             for pa, pb, flow in ports:
