@@ -313,7 +313,8 @@ async def ramp_accel_and_stop_distance(dut):
     dist = len(r) - before
     n = int(v / dec)  # trapezoid stop: v, v - dec, ... per tick
     formula = v + sum(v - dec * k for k in range(1, n + 1))
-    assert abs(dist - formula) <= 2, f"stop distance {dist} steps vs formula {formula:.1f}"
+    # +-2 steps (window edges); 1e-9 for the float sum of the formula (228.00000000000003)
+    assert abs(dist - formula) <= 2 + 1e-9, f"stop distance {dist} steps vs formula {formula:.1f}"
     dut._log.info("accel %.4f (limit %.3f), decel %.4f (limit %.3f) steps/tick^2, "
                   "stop %d steps (formula %.1f)", up, a_lim, down, dec, dist, formula)
 

@@ -216,6 +216,11 @@ class MotionDatapath(wiring.Component):
         # interlocks' combinational kill off ~1,000 flip-flop inputs.
         blk_d = Signal()
         m.d.sync += blk_d.eq(blk)
+        # The step generators take the command through one register (the DDS accumulator's
+        # carry into the generator's target compare would otherwise share a cycle), so they
+        # see the rebased command one cycle later still and stay blocked through c + 2.
+        blk_dd = Signal()
+        m.d.sync += blk_dd.eq(blk_d)
 
         # FIFO, status
         m.d.comb += [
@@ -260,7 +265,7 @@ class MotionDatapath(wiring.Component):
                 ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i]),
                 ip[i].rebase_pos.eq(sg[i].pos),
                 ip[i].vel_in.eq(rp.vel_next),
-                sg[i].cmd.eq(ip[i].cmd), sg[i].block.eq(blk | blk_d),
+                sg[i].block.eq(blk | blk_d | blk_dd),
                 ip[i].rebase.eq(blk_d), ip[i].zero_vel.eq(blk),
                 sg[i].step_len.eq(self.step_len[i]), sg[i].step_space.eq(self.step_space[i]),
                 sg[i].dir_setup.eq(self.dir_setup[i]), sg[i].dir_hold.eq(self.dir_hold[i]),
@@ -272,6 +277,10 @@ class MotionDatapath(wiring.Component):
         # one flag per target, written with it (a 46-bit compare per axis off the state logic)
         tzero = Signal(n, init=(1 << n) - 1)
         m.d.comb += targets_zero.eq(tzero.all())
+        for i in range(n):
+            cmd_q = Signal(signed(POSITION.width), name=f"cmd_q{i}")
+            m.d.sync += cmd_q.eq(ip[i].cmd)
+            m.d.comb += sg[i].cmd.eq(cmd_q)
         assert ACCEL.frac + 6 == ACC_FRAC and JERK.frac == ACC_FRAC
 
         # ramp sequencer: a Jog/Stop tick feeds axis 0 into the ramp pipeline in the tick cycle,

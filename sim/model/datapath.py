@@ -29,7 +29,7 @@ from sw.segments import SegmentRecord
 from .datapath_control import ControlMixin, State
 from .datapath_fifo import FifoModel
 from .datapath_quiet import QuietMixin
-from .stepgen import CmdTrack, StepGenModel
+from .stepgen import CmdTrack, DelayedCmd, StepGenModel
 
 __all__ = ["PARAMS", "DatapathModel", "State"]
 
@@ -167,10 +167,12 @@ class DatapathModel(QuietMixin, ControlMixin):
         return i >= 0 and blocks[i][0] <= c < blocks[i][1]
 
     def _note_level_change(self, a: int, cycle: int) -> None:
+        # the change and the cycle after it: the step generator's block lasts one cycle longer
         lst = self._level_changes[a]
-        i = bisect.bisect_left(lst, cycle)
-        if i == len(lst) or lst[i] != cycle:
-            lst.insert(i, cycle)
+        for c in (cycle, cycle + 1):
+            i = bisect.bisect_left(lst, c)
+            if i == len(lst) or lst[i] != c:
+                lst.insert(i, c)
 
     def _make_sg(self, a: int) -> StepGenModel:
         # the step generator model calls these at every event: bind the lookups once
@@ -190,7 +192,14 @@ class DatapathModel(QuietMixin, ControlMixin):
                 return None
             return changes[bisect.bisect_right(changes, c)]
 
-        return StepGenModel(self.tracks[a], timing, self._block, inhibit, next_level_change)
+        # The gateware's step generators take the command through one register and stay
+        # blocked one cycle longer than a kill / abort (hdl.datapath): cmd(c - 1), and
+        # block(c) or block(c - 1).
+        def block(c: int) -> bool:
+            return self._block(c) or self._block(c - 1)
+
+        return StepGenModel(DelayedCmd(self.tracks[a]), timing, block, inhibit,
+                            next_level_change)
 
     def _p(self, name: str, a: int, c: int) -> int:
         return self.params[(name, a)].at(c)

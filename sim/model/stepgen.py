@@ -17,7 +17,7 @@ import numpy as np
 
 from sw.formats import ACC_FRAC, D1, D2, P0
 
-__all__ = ["CmdTrack", "LinPiece", "RecPiece", "StepGenModel"]
+__all__ = ["CmdTrack", "DelayedCmd", "LinPiece", "RecPiece", "StepGenModel"]
 
 _SH_P0 = ACC_FRAC - P0.frac
 _SH_D1 = ACC_FRAC - D1.frac
@@ -194,6 +194,20 @@ class CmdTrack:
         return self.ev_c[i] if i < len(self.ev_c) else None
 
 
+class DelayedCmd:
+    """A command track as a step generator behind one register sees it: ``cmd(c - 1)``."""
+
+    def __init__(self, track: CmdTrack) -> None:
+        self.track = track
+
+    def cmd_at(self, c: int) -> int:
+        return self.track.cmd_at(c - 1)
+
+    def next_change(self, c: int) -> int | None:
+        n = self.track.next_change(c - 1)
+        return None if n is None else n + 1
+
+
 def _wrap32(v: int) -> int:
     return ((v + (1 << 31)) % (1 << 32)) - (1 << 31)
 
@@ -210,7 +224,8 @@ class StepGenModel:
     :mod:`hdl.stepgen`.
     """
 
-    def __init__(self, track: CmdTrack, timing, block, inhibit, next_level_change) -> None:
+    def __init__(self, track: CmdTrack | DelayedCmd, timing, block, inhibit,
+                 next_level_change) -> None:
         self.track = track
         self.timing, self.block, self.inhibit = timing, block, inhibit
         self.next_level_change = next_level_change
