@@ -209,18 +209,14 @@ class MotionDatapath(wiring.Component):
         m.d.comb += [blk.eq(self.abort | self.kill), stop_any.eq(self.stop | self.stop_request)]
         # kill / abort in cycle c: the velocities drop to 0 and no step rises after c at once;
         # the wide position rebase and the S-curve state clear follow at the end of c + 1, from
-        # a register, with the step generators held blocked through c + 1. Nothing can see the
-        # difference: the command moves only into the blocked generators, the state is Idle
-        # in c + 1 (no record, ramp or vmax check uses the old values before c + 2), and the
-        # emitted position the rebase takes cannot change while blocked. This keeps the
-        # interlocks' combinational kill off ~1,000 flip-flop inputs.
-        blk_d = Signal()
-        m.d.sync += blk_d.eq(blk)
-        # The step generators take the command through one register (the DDS accumulator's
-        # carry into the generator's target compare would otherwise share a cycle), so they
-        # see the rebased command one cycle later still and stay blocked through c + 2.
-        blk_dd = Signal()
-        m.d.sync += blk_dd.eq(blk_d)
+        # a register (blk_d). The step generators take the command through one register
+        # (cmd_q below), so they see the rebased command only in c + 3 and stay blocked
+        # through c + 2 (blk_dd). Nothing can see the difference: the command moves only into
+        # the blocked generators, the state is Idle in c + 1 (no record, ramp or vmax check
+        # uses the old values before c + 2), and the emitted position the rebase takes cannot
+        # change while blocked. This keeps the interlocks' kill off ~1,000 flip-flop inputs.
+        blk_d, blk_dd = Signal(name="blk_d"), Signal(name="blk_dd")
+        m.d.sync += [blk_d.eq(blk), blk_dd.eq(blk_d)]
 
         # FIFO, status
         m.d.comb += [
@@ -252,6 +248,10 @@ class MotionDatapath(wiring.Component):
         targets_zero = Signal()
         for i in range(n):
             vm = self.vmax[i]
+            # the command through one register: the DDS accumulator's carry and the step
+            # generator's target compare would otherwise share a cycle
+            cmd_q = Signal(signed(POSITION.width), name=f"cmd_q{i}")
+            m.d.sync += cmd_q.eq(ip[i].cmd)
             assert D1.frac == VELOCITY.frac == VMAX.frac
             m.d.comb += [
                 # |vel + d2| > vmax, vmax shifted to the internal scale
@@ -265,7 +265,7 @@ class MotionDatapath(wiring.Component):
                 ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i]),
                 ip[i].rebase_pos.eq(sg[i].pos),
                 ip[i].vel_in.eq(rp.vel_next),
-                sg[i].block.eq(blk | blk_d | blk_dd),
+                sg[i].cmd.eq(cmd_q), sg[i].block.eq(blk | blk_d | blk_dd),
                 ip[i].rebase.eq(blk_d), ip[i].zero_vel.eq(blk),
                 sg[i].step_len.eq(self.step_len[i]), sg[i].step_space.eq(self.step_space[i]),
                 sg[i].dir_setup.eq(self.dir_setup[i]), sg[i].dir_hold.eq(self.dir_hold[i]),
@@ -277,10 +277,6 @@ class MotionDatapath(wiring.Component):
         # one flag per target, written with it (a 46-bit compare per axis off the state logic)
         tzero = Signal(n, init=(1 << n) - 1)
         m.d.comb += targets_zero.eq(tzero.all())
-        for i in range(n):
-            cmd_q = Signal(signed(POSITION.width), name=f"cmd_q{i}")
-            m.d.sync += cmd_q.eq(ip[i].cmd)
-            m.d.comb += sg[i].cmd.eq(cmd_q)
         assert ACCEL.frac + 6 == ACC_FRAC and JERK.frac == ACC_FRAC
 
         # ramp sequencer: a Jog/Stop tick feeds axis 0 into the ramp pipeline in the tick cycle,

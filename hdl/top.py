@@ -169,7 +169,7 @@ class MotionCore(wiring.Component):
         # (step generators, state, FIFO) would otherwise share one clock cycle. So a kill in
         # cycle c blocks new step rises from c + 1 (no rise after c + 1): 3 cycles after the
         # synchronised E-stop with the minimum debounce, the enables still drop in cycle c.
-        kill_q, stop_q = Signal(), Signal()
+        kill_q, stop_q = Signal(name="kill_q"), Signal(name="stop_q")
         m.d.sync += [kill_q.eq(ilk.kill), stop_q.eq(ilk.stop_request)]
         ctrl = bank.ctrl
         m.d.comb += [
