@@ -1,0 +1,18 @@
+"""``python -m sim.synth`` argument errors (the synthesis itself runs in ``make synth``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from sim.synth import main
+
+
+def test_missing_verilog_file_is_a_clear_error(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    missing = tmp_path / "motion_core.v"
+    assert main(["--verilog", str(missing), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert f"--verilog {missing}: no such file" in err
+    assert not (tmp_path / "out").exists()  # nothing written
