@@ -291,22 +291,30 @@ class MotionDatapath(wiring.Component):
         ramp_stop = Signal()
         cur = Signal(range(max(n, 2)))
         ramp_clear = Signal()
+        # seq is 0 in every tick cycle (a sequence ends within its tick), so the axis select
+        # is seq alone and only the mode depends on the state
+        m.d.comb += cur.eq(seq)
         with m.If(tick & ((state == State.JOG) | (state == State.STOP))):
-            m.d.comb += [ramp_on.eq(1), ramp_stop.eq(state == State.STOP), cur.eq(0)]
+            m.d.comb += [ramp_on.eq(1), ramp_stop.eq(state == State.STOP)]
         with m.Elif(seq != 0):
-            m.d.comb += [ramp_on.eq(1), ramp_stop.eq(seq_stop), cur.eq(seq)]
+            m.d.comb += [ramp_on.eq(1), ramp_stop.eq(seq_stop)]
         m.d.comb += [rp.in_valid.eq(ramp_on), rp.in_stop.eq(ramp_stop), rp.in_axis.eq(cur),
                      rp.flush.eq(blk)]
+        sel_target = Signal(signed(VEL_ACC.width))
+        sel_accel = Signal(ACCEL.width)
+        sel_decel = Signal(ACCEL.width)
+        sel_jerk = Signal(JERK.width)
         with m.Switch(cur):
             for i in range(n):
                 with m.Case(i):
-                    m.d.comb += [rp.vel.eq(ip[i].vel), rp.a.eq(ra[i]), rp.brake.eq(rb[i])]
-                    with m.If(ramp_stop):
-                        m.d.comb += [rp.target.eq(0), rp.accel.eq(self.stop_decel[i] << 6)]
-                    with m.Else():
-                        m.d.comb += [rp.target.eq(target[i]),
-                                     rp.accel.eq(self.jog_accel[i] << 6),
-                                     rp.jerk.eq(self.jog_jerk[i])]
+                    m.d.comb += [rp.vel.eq(ip[i].vel), rp.a.eq(ra[i]), rp.brake.eq(rb[i]),
+                                 sel_target.eq(target[i]), sel_accel.eq(self.jog_accel[i]),
+                                 sel_decel.eq(self.stop_decel[i]), sel_jerk.eq(self.jog_jerk[i])]
+        with m.If(ramp_stop):
+            m.d.comb += [rp.target.eq(0), rp.accel.eq(sel_decel << 6)]
+        with m.Else():
+            m.d.comb += [rp.target.eq(sel_target), rp.accel.eq(sel_accel << 6),
+                         rp.jerk.eq(sel_jerk)]
         with m.If(ramp_on):
             m.d.sync += [seq.eq(Mux(cur == n - 1, 0, cur + 1)), seq_stop.eq(ramp_stop)]
         # results landing
