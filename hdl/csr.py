@@ -335,7 +335,13 @@ class CSRBank(wiring.Component):
         abits = max(words.values()).bit_length() or 1
         m.submodules.readback = mem = Memory(shape=32, depth=1 << abits, init=[])
         wp = mem.write_port(granularity=8)
-        rp = mem.read_port()  # not transparent: a read in a write's cycle sees the old value
+        # The write reaches the RAM one cycle late (from registers: the bus arbitration and the
+        # address decode stay off the RAM's address pins), so the read port is transparent to
+        # it: a read in the cycle after a write sees the new value, a read in a write's own
+        # cycle the old one, as with flip-flops.
+        rp = mem.read_port(transparent_for=(wp,))
+        wp_addr, wp_en = Signal(abits, name="readback_w_addr"), Signal(4, name="readback_w_en")
+        wp_data = Signal(32, name="readback_w_data")
         was_written, hit_lane, ram_valid, latch = Signal(), Signal(4), Signal(), Signal()
         w_was_written = Signal()  # the same for the write address
         m.d.comb += [
@@ -360,10 +366,13 @@ class CSRBank(wiring.Component):
         m.d.comb += [
             hit_lane.eq(Cat(*(bus.w_stb & lanes[k] & (bus.w_mask[k] | ~w_was_written)
                               for k in range(4)))),
-            wp.addr.eq(Mux(latch, shadow_addr, bus.w_addr[:abits])),
-            wp.en.eq(hit_lane | latch.replicate(4)),
-            wp.data.eq(Mux(latch, shadow_data, bus_data)),
             rp.addr.eq(bus.addr[:abits]), rp.en.eq(bus.r_stb),
+            wp.addr.eq(wp_addr), wp.en.eq(wp_en), wp.data.eq(wp_data),
+        ]
+        m.d.sync += [
+            wp_addr.eq(Mux(latch, shadow_addr, bus.w_addr[:abits])),
+            wp_en.eq(hit_lane | latch.replicate(4)),
+            wp_data.eq(Mux(latch, shadow_data, bus_data)),
         ]
         with m.If(bus.r_stb):
             m.d.sync += ram_valid.eq(was_written)
