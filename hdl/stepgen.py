@@ -123,9 +123,6 @@ class StepGen(wiring.Component):
         due = Signal()
         back = Signal()  # diff < 0 (when due): the pending step is toward -
         drop = Signal()
-        pending = Signal()
-        dir_ok = Signal()  # fwd == dir, valid while due
-        go = Signal()  # pending and not blocked
         rise = Signal()
         turn = Signal()
         fall = Signal()
@@ -136,6 +133,25 @@ class StepGen(wiring.Component):
         # be sign-extended by Verilog (not by the Amaranth simulator). One unsigned operand
         # makes the Verilog sum unsigned too.
         cmd_u = self.cmd.as_unsigned()
+        # Everything that does not depend on the compare is decided beside the carry chains,
+        # once per side: the step (or reversal) a pending step toward + (``*_p``) or toward -
+        # (``*_n``) would make. After the chains only a 2:1 choice by ``back`` and the AND with
+        # ``due`` remain.
+        ready = Signal()  # no pulse high, step space and setup over, not blocked
+        rise_p, rise_n, turn_p, turn_n = Signal(), Signal(), Signal(), Signal()
+        wait_p, wait_n = Signal(), Signal()
+        m.d.comb += [
+            ready.eq(~self.block & ~self.step & done(t_pulse) & setup_done),
+            # toward + (back = 0): dir_ok = dir; toward - (back = 1): dir_ok = ~dir
+            rise_p.eq(ready & self.dir & ~self.inhibit_pos),
+            rise_n.eq(ready & ~self.dir & ~self.inhibit_neg),
+            turn_p.eq(~self.block & ~self.step & ~self.dir & hold_done & ~self.inhibit_pos),
+            turn_n.eq(~self.block & ~self.step & self.dir & hold_done & ~self.inhibit_neg),
+            wait_p.eq(~self.block & ~self.inhibit_pos
+                      & (self.step | Mux(self.dir, ~done(t_pulse), ~hold_done))),
+            wait_n.eq(~self.block & ~self.inhibit_neg
+                      & (self.step | Mux(self.dir, ~hold_done, ~done(t_pulse)))),
+        ]
         m.d.comb += [
             # the + 1 as a carry into bit 0, so that this is one adder and not (cmd + ntarget) + 1
             # sharing diff_1's sum bits
@@ -146,24 +162,27 @@ class StepGen(wiring.Component):
             due.eq(~diff[_P] | diff_1[_P]),
             back.eq(diff[_P - 1]),
             drop.eq(due & Mux(back, self.inhibit_neg, self.inhibit_pos)),
-            pending.eq(due & ~Mux(back, self.inhibit_neg, self.inhibit_pos)),
-            dir_ok.eq(back ^ self.dir),
-            go.eq(pending & ~self.block),
             hold_done.eq(setup | done(t_dir)),
             setup_done.eq(~setup | done(t_dir)),
-            self.timing_wait.eq(go & (self.step | Mux(dir_ok, ~done(t_pulse), ~hold_done))),
-            rise.eq(go & ~self.step & dir_ok & done(t_pulse) & setup_done),
-            turn.eq(go & ~self.step & ~dir_ok & hold_done),
+            self.timing_wait.eq(due & Mux(back, wait_n, wait_p)),
+            rise.eq(due & Mux(back, rise_n, rise_p)),
+            turn.eq(due & Mux(back, turn_n, turn_p)),
             fall.eq(self.step & done(t_pulse)),
         ]
 
-        # block: the datapath rebases the command on pos in this cycle, so nothing slipped
-        with m.If(self.block):
-            m.d.sync += ntarget.eq(~self.pos)
-        with m.Elif(drop):
-            m.d.sync += ntarget.eq(~self.cmd)
-        with m.Elif(rise):
-            m.d.sync += ntarget.eq(ntarget + Mux(self.dir, -1, 1))
+        # block: the datapath rebases the command on pos in this cycle, so nothing slipped.
+        # Written as one enable and one data choice: the enable (block, a drop or a rise) is a
+        # single function of the two carries, ``back`` and values known before them; the data
+        # does not need ``due`` at all (with the enable on and no block, ``due`` is 1, so the
+        # inhibit on ``back``'s side alone tells a drop from a rise).
+        upd = Signal()
+        m.d.comb += upd.eq(self.block | due & Mux(back, self.inhibit_neg | rise_n,
+                                                   self.inhibit_pos | rise_p))
+        with m.If(upd):
+            m.d.sync += ntarget.eq(
+                Mux(self.block, ~self.pos,
+                    Mux(Mux(back, self.inhibit_neg, self.inhibit_pos), ~self.cmd,
+                        ntarget + Mux(self.dir, -1, 1))))
 
         with m.If(rise):
             m.d.sync += [
