@@ -266,9 +266,16 @@ class RampPipeline(wiring.Component):
         rleA, rleJ = Signal(), Signal()
         trap3, A0_3, az3, bz3 = Signal(), Signal(), Signal(), Signal()
         r0_3, rleA3, rleJ3 = Signal(), Signal(), Signal()
+        # the two equalities the raise branch needs (bm == 0, r == up) as flags from here,
+        # where their sums are made: in 3 -> 4 they would follow the wide compares there
+        up_sum, bm_sum = Signal(signed(MW)), Signal(signed(MW + 1))
+        r2 = Signal(VW)
+        bm0_3, rup3 = Signal(), Signal()
+        m.d.comb += [up_sum.eq(ms2 + J2), bm_sum.eq(b2 + ms2), r2.eq(~nr2)]
+        m.d.sync += [bm0_3.eq(bm_sum == 0), rup3.eq(r2 == up_sum)]
         m.d.sync += [
             nr3.eq(nr2), ms3.eq(ms2), A3.eq(A2), b3.eq(b2),
-            up3.eq(ms2 + J2), dn3.eq(ms2 - J2), bm3.eq(b2 + ms2),
+            up3.eq(up_sum), dn3.eq(ms2 - J2), bm3.eq(bm_sum),
             trap3.eq(trap2), A0_3.eq(A0_2), az3.eq(az2), bz3.eq(bz2),
             r0_3.eq(nr2.all()), rleA3.eq(rleA), rleJ3.eq(rleJ),
             # ~nr2 = r: the inversion folds into the mux
@@ -360,10 +367,10 @@ class RampPipeline(wiring.Component):
         bn_up4 = Signal(RAMP_W)
         m.d.sync += [
             up4.eq(up3), q4.eq(q), zero_fb4.eq(zero_fb),
-            snap_up4.eq((bm3 == 0) & (r3 == up3)),
+            snap_up4.eq(bm0_3 & rup3),
             # up > 0 here, so r >= up + bm implies hold (d >= 0)
             cand_up4.eq(~trap3 & ~r0_3 & ~away & hold & upleA),
-            bn_up4.eq(Mux((bm3 == 0) & (r3 == up3), 0, bm3)),
+            bn_up4.eq(Mux(bm0_3 & rup3, 0, bm3)),
         ]
 
         # 4 -> 5: raise iff r >= up + bm, i.e. up <= d, i.e. up + q < 0. Amount and m' leave
