@@ -125,9 +125,10 @@ class SegmentFifo(wiring.Component):
             ]
             nibbles.append(w3[0:4])
         header = shadow[0][:HEADER_BITS] if extra else Cat(*nibbles)[:HEADER_BITS]
+        # level = count + shadow_valid, kept in a register of its own (updated with them, see
+        # below) so that no adder sits between the FIFO and the level's users
         level = Signal(range(D + 2))
         m.d.comb += [
-            level.eq(count + shadow_valid),
             self.level.eq(level),
             self.empty.eq(level == 0),
             self.full.eq(level >= D),
@@ -176,15 +177,24 @@ class SegmentFifo(wiring.Component):
                     m.d.sync += shadow[i].eq(rp.data)
             with m.If(cap_idx == W - 1):
                 m.d.comb += pop.eq(1)
-                m.d.sync += [shadow_valid.eq(1), rbase.eq(_wrap_add(rbase, W, total))]
-        with m.If(self.take):
-            m.d.sync += shadow_valid.eq(0)
-        m.d.sync += count.eq(count + commit - pop)
+                m.d.sync += rbase.eq(_wrap_add(rbase, W, total))
+        # The sums come from early signals only: a commit counted without ``flush`` (a flush
+        # clears the count anyway) and both levels, with and without the shadow, so the late
+        # ``take`` and ``flush`` (the datapath's decisions) only choose.
+        commit_any = Signal()
+        m.d.comb += commit_any.eq(self.w_stb & (widx == W - 1) & ~discard)
+        count_next, valid_next = Signal(range(D + 1)), Signal()
+        level_keep = Signal(range(D + 2))
+        m.d.comb += [count_next.eq(count + commit_any - pop),
+                     level_keep.eq(count_next + (shadow_valid | pop)),
+                     valid_next.eq(~self.take & (shadow_valid | pop))]
+        m.d.sync += [count.eq(count_next), shadow_valid.eq(valid_next),
+                     level.eq(Mux(self.take, count_next, level_keep))]
 
         with m.If(self.flush):
             m.d.sync += [
                 shadow_valid.eq(0), widx.eq(0), discard.eq(0), wbase.eq(0), rbase.eq(0),
-                count.eq(0), pf_active.eq(0), pf_cnt.eq(0), cap_en.eq(0),
+                count.eq(0), level.eq(0), pf_active.eq(0), pf_cnt.eq(0), cap_en.eq(0),
             ]
         return m
 
