@@ -340,8 +340,7 @@ class CSRBank(wiring.Component):
         # it: a read in the cycle after a write sees the new value, a read in a write's own
         # cycle the old one, as with flip-flops.
         rp = mem.read_port(transparent_for=(wp,))
-        wp_addr, wp_en = Signal(abits, name="readback_w_addr"), Signal(4, name="readback_w_en")
-        wp_data = Signal(32, name="readback_w_data")
+        wp_addr, wp_data = Signal(abits, name="readback_w_addr"), Signal(32, name="readback_w_data")
         was_written, hit_lane, ram_valid, latch = Signal(), Signal(4), Signal(), Signal()
         w_was_written = Signal()  # the same for the write address
         m.d.comb += [
@@ -367,12 +366,18 @@ class CSRBank(wiring.Component):
             hit_lane.eq(Cat(*(bus.w_stb & lanes[k] & (bus.w_mask[k] | ~w_was_written)
                               for k in range(4)))),
             rp.addr.eq(bus.addr[:abits]), rp.en.eq(bus.r_stb),
-            wp.addr.eq(wp_addr), wp.en.eq(wp_en), wp.data.eq(wp_data),
         ]
-        m.d.sync += [
-            wp_addr.eq(Mux(latch, shadow_addr, bus.w_addr[:abits])),
-            wp_en.eq(hit_lane | latch.replicate(4)),
-            wp_data.eq(Mux(latch, shadow_data, bus_data)),
+        # both sources registered and chosen after the registers: the read strobe (late, from
+        # the AXI handshake) reaches one flip-flop, not the select of 37 multiplexers
+        latch_q, hit_q = Signal(name="readback_latch"), Signal(4, name="readback_hit")
+        sh_addr_q, sh_data_q = Signal(abits, name="shadow_w_addr"), Signal(32, name="shadow_w_data")
+        m.d.sync += [latch_q.eq(latch), hit_q.eq(hit_lane), sh_addr_q.eq(shadow_addr),
+                     wp_addr.eq(bus.w_addr[:abits]), sh_data_q.eq(shadow_data),
+                     wp_data.eq(bus_data)]
+        m.d.comb += [
+            wp.addr.eq(Mux(latch_q, sh_addr_q, wp_addr)),
+            wp.en.eq(hit_q | latch_q.replicate(4)),
+            wp.data.eq(Mux(latch_q, sh_data_q, wp_data)),
         ]
         with m.If(bus.r_stb):
             m.d.sync += ram_valid.eq(was_written)
