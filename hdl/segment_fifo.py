@@ -138,7 +138,6 @@ class SegmentFifo(wiring.Component):
         ]
 
         # write side
-        commit = Signal()
         pop = Signal()
         m.d.comb += [wp.addr.eq(wbase + widx), wp.data.eq(self.w_data)]
         with m.If(self.w_stb & ~self.flush):
@@ -153,8 +152,7 @@ class SegmentFifo(wiring.Component):
                 m.d.comb += wp.en.eq(~discard)
             with m.If(widx == W - 1):
                 m.d.sync += widx.eq(0)
-                with m.If(~discard):
-                    m.d.comb += commit.eq(1)
+                with m.If(~discard):  # the record is committed
                     m.d.sync += wbase.eq(_wrap_add(wbase, W, total))
             with m.Else():
                 m.d.sync += widx.eq(widx + 1)
@@ -181,11 +179,11 @@ class SegmentFifo(wiring.Component):
         # The sums come from early signals only: a commit counted without ``flush`` (a flush
         # clears the count anyway) and both levels, with and without the shadow, so the late
         # ``take`` and ``flush`` (the datapath's decisions) only choose.
-        commit_any = Signal()
-        m.d.comb += commit_any.eq(self.w_stb & (widx == W - 1) & ~discard)
+        commit = Signal()  # the last word of a kept record, flush aside
+        m.d.comb += commit.eq(self.w_stb & (widx == W - 1) & ~discard)
         count_next, valid_next = Signal(range(D + 1)), Signal()
         level_keep = Signal(range(D + 2))
-        m.d.comb += [count_next.eq(count + commit_any - pop),
+        m.d.comb += [count_next.eq(count + commit - pop),
                      level_keep.eq(count_next + (shadow_valid | pop)),
                      valid_next.eq(~self.take & (shadow_valid | pop))]
         m.d.sync += [count.eq(count_next), shadow_valid.eq(valid_next),
