@@ -29,7 +29,7 @@ from amaranth import Elaboratable, Module, Signal
 from amaranth.back import verilog
 from amaranth.lib import wiring
 
-from sim.synth import TARGETS, _tool
+from sim.synth import TARGETS, _fmax, _tool
 
 _ECP5, _ICE40 = TARGETS["ecp5-25f"], TARGETS["ice40-hx8k"]  # the devices of make synth
 
@@ -99,8 +99,8 @@ def _ecp5(out: Path) -> None:
                     "--report", "ecp5_report.json", "--freq", "100", "-q",
                     "--timing-allow-fail", "--textcfg", "ecp5.cfg"],
                    cwd=out, capture_output=True, check=True)
+    fmax = _fmax(out / "ecp5_report.json")
     report = json.loads((out / "ecp5_report.json").read_text())
-    fmax = min(c["achieved"] for c in report["fmax"].values())
     print(f"ECP5 LFE5U-25F: {luts} LUT4, {ffs} FF, Fmax {fmax:.1f} MHz "
           f"({time.monotonic() - t0:.0f} s)")
     for cp in report["critical_paths"]:
