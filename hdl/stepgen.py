@@ -123,7 +123,6 @@ class StepGen(wiring.Component):
         due = Signal()
         back = Signal()  # diff < 0 (when due): the pending step is toward -
         drop = Signal()
-        inhibited = Signal()  # the side ``back`` points to is inhibited
         rise = Signal()
         turn = Signal()
         fall = Signal()
@@ -162,8 +161,7 @@ class StepGen(wiring.Component):
             # out of the two sums: two bare carry chains.
             due.eq(~diff[_P] | diff_1[_P]),
             back.eq(diff[_P - 1]),
-            inhibited.eq(Mux(back, self.inhibit_neg, self.inhibit_pos)),
-            drop.eq(due & inhibited),
+            drop.eq(due & Mux(back, self.inhibit_neg, self.inhibit_pos)),
             hold_done.eq(setup | done(t_dir)),
             setup_done.eq(~setup | done(t_dir)),
             self.timing_wait.eq(due & Mux(back, wait_n, wait_p)),
@@ -183,7 +181,7 @@ class StepGen(wiring.Component):
         with m.If(upd):
             m.d.sync += ntarget.eq(
                 Mux(self.block, ~self.pos,
-                    Mux(inhibited, ~self.cmd,
+                    Mux(Mux(back, self.inhibit_neg, self.inhibit_pos), ~self.cmd,
                         ntarget + Mux(self.dir, -1, 1))))
 
         with m.If(rise):
