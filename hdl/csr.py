@@ -140,8 +140,8 @@ class CSRBank(wiring.Component):
         Read the registers made of whole-byte ``RW`` fields back from a block-RAM copy, and
         keep the read-only pairs' shadows there, instead of a read multiplexer and 32 flip-flops
         per shadow (the 4-axis map: a 256 x 32 RAM, two iCE40 SB_RAM40_4K or one ECP5 DP16KD,
-        for ~460 LUT4 and ~65 FF less). Same behaviour in every cycle either way; with it,
-        ``r_data`` is the RAM's output through one LUT rather than a flip-flop's.
+        for ~460 LUT4 and ~65 FF less). Same behaviour in every cycle either way;
+        ``r_data`` is an OR of registers (and the RAM's output), a few LUTs deep.
 
     Members
     -------
@@ -232,7 +232,8 @@ class CSRBank(wiring.Component):
         where = {reg.name: divmod(reg.offset // 4, 1 << nb) for reg in regs}  # (block, offset)
 
         def decoder(addr: Value, kind: str) -> tuple[dict[str, Signal],
-                                                     Callable[[Iterable[str]], Value]]:
+                                                     Callable[[Iterable[str]], Value],
+                                                     dict[int, Signal], dict[int, Signal]]:
             offset, block = addr[:nb], addr[nb:]
             blk_hot = {b: Signal(name=f"{kind}_block_is_{b}")
                        for b in sorted({b for b, _ in where.values()})}
@@ -254,10 +255,10 @@ class CSRBank(wiring.Component):
                 return Cat(*(blk_hot[b] & Cat(*(off_hot[o] for o in sorted(os))).any()
                              for b, os in sorted(offs.items()))).any()
 
-            return sel, any_of
+            return sel, any_of, blk_hot, off_hot
 
-        sel, any_of = decoder(bus.addr, "r")
-        sel_w, any_w = decoder(bus.w_addr, "w")
+        sel, any_of, r_blk_hot, r_off_hot = decoder(bus.addr, "r")
+        sel_w, any_w, _, _ = decoder(bus.w_addr, "w")
 
         mapped, writable = Signal(), Signal()
         m.d.comb += [mapped.eq(any_of(where)),
@@ -267,32 +268,46 @@ class CSRBank(wiring.Component):
 
         # --- reads -----------------------------------------------------------------------
         # One AND-OR per data bit over only the registers that have a non-constant bit there
-        # (unused bits and strobe fields cost nothing); registered on r_stb, so the data is
-        # valid the cycle after it and holds. An unmapped address selects nothing: reads 0.
-        # Registers of whole-byte RW fields and the read-only pairs' high halves read back
-        # from a RAM instead (_readback_ram).
+        # (unused bits and strobe fields cost nothing), in two halves: per address block
+        # (global, each axis) an AND-OR over the offset lines, registered on r_stb with the
+        # block's line; after the registers, the OR over the blocks. So the data is valid the
+        # cycle after r_stb and holds, and the address decoding and the wide OR do not share
+        # a clock cycle. An unmapped address selects nothing: reads 0. Registers of
+        # whole-byte RW fields and the read-only pairs' high halves read back from a RAM
+        # instead (_readback_ram).
         mirror = [reg for reg in regs if self.readback_ram and _mirrorable(reg)]
         held = [w.hi for w in ram_pairs]
         written = {reg.name: Signal(name=f"{reg.name.lower()}_written")
                    for reg in mirror + held}
-        terms: list[list[object]] = [[] for _ in range(32)]
+        terms: dict[int, list[list[object]]] = {}  # per block, per bit
         for reg in regs:
             if reg.name in written:  # not written since reset: the reset value, a constant
                 ones = _reset_word(reg)
                 bits = [(i, ~written[reg.name]) for i in range(32) if ones >> i & 1]
             else:
                 bits = self._read_bits(reg, shadow_hi)
+            b, o = where[reg.name]
+            block_terms = terms.setdefault(b, [[] for _ in range(32)])
             for bit, value in bits:
-                terms[bit].append(sel[reg.name] & value)
-        r_next, r_reg = Signal(32), Signal(32)
-        m.d.comb += r_next.eq(Cat(*(Cat(*t).any() if t else Const(0, 1) for t in terms)))
+                block_terms[bit].append(r_off_hot[o] & value)
+        r_word = Signal(32)  # the registered halves, ORed
+        halves = []
+        for b, block_terms in sorted(terms.items()):
+            part = Signal(32, name=f"r_block{b}")
+            hot = Signal(name=f"r_block{b}_hot")
+            with m.If(bus.r_stb):
+                m.d.sync += [hot.eq(r_blk_hot[b]),
+                             part.eq(Cat(*(Cat(*t).any() if t else Const(0, 1)
+                                           for t in block_terms)))]
+            halves.append(part & hot.replicate(32))
+        m.d.comb += r_word.eq(_or_all(halves))
         with m.If(bus.r_stb):
-            m.d.sync += [r_reg.eq(r_next), bus.r_err.eq(~mapped)]
+            m.d.sync += bus.r_err.eq(~mapped)
         if mirror or held:
             self._readback_ram(m, mirror, ram_pairs, (sel, sel_w), (any_of, any_w), written,
-                               r_reg)
+                               r_word)
         else:
-            m.d.comb += bus.r_data.eq(r_reg)
+            m.d.comb += bus.r_data.eq(r_word)
         for wide in self.regmap.wide.values():
             if wide.name in shadow_hi:  # reading LO latches HI: an atomic 64-bit read
                 with m.If(bus.r_stb & sel[wide.lo.name]):
@@ -313,7 +328,7 @@ class CSRBank(wiring.Component):
         self, m: Module, mirror: list[Register], pairs: list[WideValue],
         sels: tuple[dict[str, Signal], dict[str, Signal]],
         anys: tuple[Callable[[Iterable[str]], Value], Callable[[Iterable[str]], Value]],
-        written: dict[str, Signal], r_reg: Signal,
+        written: dict[str, Signal], r_word: Signal,
     ) -> None:
         """A RAM for reads: no 32-bit read mux for the whole-byte RW registers, no shadows.
 
@@ -381,7 +396,7 @@ class CSRBank(wiring.Component):
         ]
         with m.If(bus.r_stb):
             m.d.sync += ram_valid.eq(was_written)
-        m.d.comb += bus.r_data.eq(r_reg | (rp.data & ram_valid.replicate(32)))
+        m.d.comb += bus.r_data.eq(r_word | (rp.data & ram_valid.replicate(32)))
 
     def _read_bits(
         self, reg: Register, shadow_hi: dict[str, Signal]
@@ -449,3 +464,11 @@ class CSRBank(wiring.Component):
             if reg.name not in self.external_w1c:
                 level = getattr(group, f.name)
                 m.d.sync += level.eq((level & ~clear) | getattr(group, f.name + "_set"))
+
+
+def _or_all(values: list[Value]) -> Value:
+    """The bitwise OR of 32-bit ``values``."""
+    out = Const(0, 32)
+    for v in values:
+        out = out | v
+    return out

@@ -47,7 +47,7 @@ the internal ``VEL_ACC`` scale.
 
 from __future__ import annotations
 
-from amaranth import Module, Mux, Signal, signed
+from amaranth import Module, Mux, Signal, Value, signed
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -197,6 +197,7 @@ class MotionDatapath(wiring.Component):
         rem_one = Signal()  # remaining == 1, kept in step with it (a flag instead of a compare)
         last = Signal()
         target = [Signal(signed(VEL_ACC.width), name=f"target{i}") for i in range(n)]
+        t_on = Signal(n)  # target[i] holds the axis' jog target (else it is 0)
         flags = Signal(4)
         set_flags = Signal(4)
         m.d.sync += tick_cnt.eq(tick_cnt + 1)
@@ -210,7 +211,7 @@ class MotionDatapath(wiring.Component):
         # kill / abort in cycle c: the velocities drop to 0 and no step rises after c at once;
         # the wide position rebase and the S-curve state clear follow at the end of c + 1, from
         # a register (blk_d). The step generators take the command through one register
-        # (cmd_q below), so they see the rebased command only in c + 3 and stay blocked
+        # (their cmd_next input), so they see the rebased command only in c + 3 and stay blocked
         # through c + 2 (blk_dd). Nothing can see the difference: the command moves only into
         # the blocked generators, the state is Idle in c + 1 (no record, ramp or vmax check
         # uses the old values before c + 2), and the emitted position the rebase takes cannot
@@ -234,7 +235,9 @@ class MotionDatapath(wiring.Component):
         bad_adv_now = Signal(n)
         bad_load_now = Signal(n)
         # registered: vel, d2 and the shadow's d1 words are stable for cycles before a tick, so
-        # the check made in the cycle before it is the same and the long compare leaves the FSM
+        # the check made in the cycle before it is the same and the long compare leaves the FSM.
+        # In Run, vel and d2 change only at ticks, so the sum vel + d2 is registered once more
+        # (vel_next_q): the check reads it from a flip-flop, two cycles after the change.
         bad_adv = Signal(n)
         bad_load = Signal(n)
         m.d.sync += [bad_adv.eq(bad_adv_now), bad_load.eq(bad_load_now)]
@@ -248,14 +251,12 @@ class MotionDatapath(wiring.Component):
         targets_zero = Signal()
         for i in range(n):
             vm = self.vmax[i]
-            # the command through one register: the DDS accumulator's carry and the step
-            # generator's target compare would otherwise share a cycle
-            cmd_q = Signal(signed(POSITION.width), name=f"cmd_q{i}")
-            m.d.sync += cmd_q.eq(ip[i].cmd)
+            vel_next_q = Signal.like(ip[i].vel_next, name=f"vel_next_q{i}")
+            m.d.sync += vel_next_q.eq(ip[i].vel_next)
             assert D1.frac == VELOCITY.frac == VMAX.frac
             m.d.comb += [
                 # |vel + d2| > vmax, vmax shifted to the internal scale
-                bad_adv_now[i].eq(beyond(m, ip[i].vel_next, vm, sh_v, f"bad_adv{i}")),
+                bad_adv_now[i].eq(beyond(m, vel_next_q, vm, sh_v, f"bad_adv{i}")),
                 # same scale: compare the raw 32-bit fields
                 bad_load_now[i].eq(beyond(m, fifo.rec_d1[i], vm, 0, f"bad_load{i}")),
                 bad_jog_now[i].eq(beyond(m, self.jog_vel[i], vm, 0, f"bad_jog{i}")),
@@ -265,7 +266,9 @@ class MotionDatapath(wiring.Component):
                 ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i]),
                 ip[i].rebase_pos.eq(sg[i].pos),
                 ip[i].vel_in.eq(rp.vel_next),
-                sg[i].cmd.eq(cmd_q), sg[i].block.eq(blk | blk_d | blk_dd),
+                # the step generator registers the command (its compare of the next cycle
+                # is prepared from cmd_next), so the DDS carry never reaches it in a cycle
+                sg[i].cmd_next.eq(ip[i].cmd), sg[i].block.eq(blk | blk_d | blk_dd),
                 ip[i].rebase.eq(blk_d), ip[i].zero_vel.eq(blk),
                 sg[i].step_len.eq(self.step_len[i]), sg[i].step_space.eq(self.step_space[i]),
                 sg[i].dir_setup.eq(self.dir_setup[i]), sg[i].dir_hold.eq(self.dir_hold[i]),
@@ -287,6 +290,7 @@ class MotionDatapath(wiring.Component):
         seq_zero = Signal()
         ra = [Signal(signed(RAMP_W), name=f"ramp_a{i}") for i in range(n)]
         rb = [Signal(RAMP_W, name=f"ramp_brake{i}") for i in range(n)]
+        r_on = Signal(n)  # ra[i] / rb[i] hold the axis' S-curve state (else it is 0)
         ramp_on = Signal()
         ramp_stop = Signal()
         cur = Signal(range(max(n, 2)))
@@ -307,9 +311,21 @@ class MotionDatapath(wiring.Component):
         with m.Switch(cur):
             for i in range(n):
                 with m.Case(i):
-                    m.d.comb += [rp.vel.eq(ip[i].vel), rp.a.eq(ra[i]), rp.brake.eq(rb[i]),
-                                 sel_target.eq(target[i]), sel_accel.eq(self.jog_accel[i]),
+                    m.d.comb += [rp.vel.eq(ip[i].vel), sel_accel.eq(self.jog_accel[i]),
                                  sel_decel.eq(self.stop_decel[i]), sel_jerk.eq(self.jog_jerk[i])]
+        # The S-curve state and the targets are cleared through one flag per axis (r_on,
+        # t_on) rather than in their own flip-flops: the state machine's clear decisions
+        # reach 2 * n flags, not ~570 flip-flops. A cleared value reads 0 here, where the
+        # flag joins the axis select, so the operands are the same in every cycle.
+        a_en = [Signal(name=f"ramp_a_en{i}") for i in range(n)]
+        t_en = [Signal(name=f"target_en{i}") for i in range(n)]
+        m.d.comb += [a_en[i].eq((cur == i) & r_on[i]) for i in range(n)]
+        m.d.comb += [t_en[i].eq((cur == i) & t_on[i]) for i in range(n)]
+        m.d.comb += [
+            rp.a.eq(_and_or([(a_en[i], ra[i]) for i in range(n)])),
+            rp.brake.eq(_and_or([(a_en[i], rb[i]) for i in range(n)])),
+            sel_target.eq(_and_or([(t_en[i], target[i]) for i in range(n)])),
+        ]
         with m.If(ramp_stop):
             m.d.comb += [rp.target.eq(0), rp.accel.eq(sel_decel << 6)]
         with m.Else():
@@ -317,11 +333,14 @@ class MotionDatapath(wiring.Component):
                          rp.jerk.eq(sel_jerk)]
         with m.If(ramp_on):
             m.d.sync += [seq.eq(Mux(cur == n - 1, 0, cur + 1)), seq_stop.eq(ramp_stop)]
-        # results landing
+        # results landing. A result that lands in a kill / abort cycle (the pipeline's flush
+        # clears the stages, not the output) changes nothing visible: zero_vel wins over
+        # set_vel, the S-curve state is cleared by blk_d before the next read (seq is 0, the
+        # state Idle), and the state machine is in its blk branch.
         for i in range(n):
             with m.If(rp.out_valid & (rp.out_axis == i)):
                 m.d.comb += ip[i].set_vel.eq(1)
-                m.d.sync += [ra[i].eq(rp.a_next), rb[i].eq(rp.brake_next)]
+                m.d.sync += [ra[i].eq(rp.a_next), rb[i].eq(rp.brake_next), r_on[i].eq(1)]
         zero_so_far = Signal()
         last_axis = Signal()
         m.d.comb += [
@@ -331,8 +350,37 @@ class MotionDatapath(wiring.Component):
         with m.If(rp.out_valid):
             m.d.sync += seq_zero.eq(zero_so_far)
 
+        # The wide loads and advances (FIFO take, every interpolator's acc / vel / d2 / d3)
+        # come from decisions registered a cycle ahead: a tick is known one cycle early, and
+        # in the cycle before it (never a tick itself) the state can only stay or go Idle /
+        # Stop, or Idle go Armed on start. Only the stop strobe / request of the tick cycle
+        # itself (Armed: no load) is applied after the register. A kill or abort in the tick
+        # cycle is not: the FIFO's flush wins over take, and the interpolators' zero_vel over
+        # load and advance, with the rebase of the cycle after overwriting the rest; the
+        # state machine below takes the same decisions for its own registers.
+        tick_next = Signal()
+        armed_next, run_next = Signal(), Signal()
+        load_armed, load_run, advance_all, load_go = Signal(), Signal(), Signal(), Signal()
+        m.d.comb += [
+            tick_next.eq(tick_cnt == (1 << self.tick_log2) - 2),
+            armed_next.eq(~blk & ~stop_any & ((state == State.ARMED)
+                                              | ((state == State.IDLE) & self.start))),
+            run_next.eq(~blk & ~stop_any & (state == State.RUN)),
+        ]
+        pre = tick_next & fifo.rec_valid_next & ~bad_load_now.any()
+        m.d.sync += [
+            load_armed.eq(pre & armed_next),
+            load_run.eq(pre & run_next & rem_one),
+            advance_all.eq(tick_next & run_next & ~rem_one & ~bad_adv_now.any()),
+        ]
+        m.d.comb += [
+            load_go.eq(load_run | (load_armed & ~stop_any)),
+            fifo.take.eq(load_go),
+        ]
+        m.d.comb += [ip[i].load.eq(load_go) for i in range(n)]
+        m.d.comb += [ip[i].advance.eq(advance_all) for i in range(n)]
+
         def load_all():
-            m.d.comb += [fifo.take.eq(1)] + [ip[i].load.eq(1) for i in range(n)]
             m.d.sync += [remaining.eq(fifo.rec_n_minus1 + 1), last.eq(fifo.rec_last),
                          rem_one.eq(fifo.rec_n_minus1 == 0)]
 
@@ -345,10 +393,17 @@ class MotionDatapath(wiring.Component):
         with m.If(zero_timing.any()):
             m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
 
+        # The FIFO flush, written once outside the state machine (which takes the same three
+        # decisions for its state): a kill / abort, a stop while Armed, the end of a stop. Not
+        # gated by blk inside, so the interlocks' kill meets it in one OR.
+        stop_done = Signal()
+        m.d.comb += [
+            stop_done.eq(last_axis & rp.out_stop & zero_so_far),
+            fifo.flush.eq(blk | ((state == State.ARMED) & stop_any)
+                          | ((state == State.STOP) & stop_done)),
+        ]
         with m.If(blk):
-            m.d.comb += fifo.flush.eq(1)
-            m.d.sync += [state.eq(State.IDLE), seq.eq(0), tzero.eq((1 << n) - 1)]
-            m.d.sync += [t.eq(0) for t in target]
+            m.d.sync += [state.eq(State.IDLE), seq.eq(0), tzero.eq((1 << n) - 1), t_on.eq(0)]
         with m.Else():
             # An If/Elif chain rather than a Switch: Yosys writes one Verilog process per
             # assigned signal, and a Switch whose Cases assign different signals becomes an
@@ -363,7 +418,6 @@ class MotionDatapath(wiring.Component):
             with m.Elif(state == State.ARMED):
                 with m.If(stop_any):
                     m.d.sync += state.eq(State.IDLE)
-                    m.d.comb += fifo.flush.eq(1)
                 with m.Elif(tick & fifo.rec_valid):
                     with m.If(bad_load.any()):
                         m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
@@ -378,7 +432,6 @@ class MotionDatapath(wiring.Component):
                             m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
                             enter_stop()
                         with m.Else():
-                            m.d.comb += [ip[i].advance.eq(1) for i in range(n)]
                             m.d.sync += [remaining.eq(remaining - 1),
                                          rem_one.eq(remaining == 2)]
                     with m.Else():
@@ -406,9 +459,8 @@ class MotionDatapath(wiring.Component):
                 with m.If(stop_any):
                     enter_stop()
             with m.Elif(state == State.STOP):
-                with m.If(last_axis & rp.out_stop & zero_so_far):
+                with m.If(stop_done):
                     m.d.sync += state.eq(State.IDLE)
-                    m.d.comb += fifo.flush.eq(1)
 
             # jog targets (Idle or Jog only, not while a stop is requested)
             with m.If(((state == State.IDLE) & ~self.start) | (state == State.JOG)):
@@ -419,17 +471,26 @@ class MotionDatapath(wiring.Component):
                                 m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
                             with m.Else():
                                 m.d.sync += [target[i].eq(self.jog_vel[i] << sh_v),
-                                             tzero[i].eq(self.jog_vel[i] == 0)]
+                                             t_on[i].eq(1), tzero[i].eq(self.jog_vel[i] == 0)]
                         with m.Elif(self.jog_stop[i]):
-                            m.d.sync += [target[i].eq(0), tzero[i].eq(1)]
+                            m.d.sync += [t_on[i].eq(0), tzero[i].eq(1)]
             with m.If(stop_any):
-                m.d.sync += [t.eq(0) for t in target] + [tzero.eq((1 << n) - 1)]
+                m.d.sync += [t_on.eq(0), tzero.eq((1 << n) - 1)]
 
         # the normal program end forces velocity 0 through vel_in
         with m.If((state == State.RUN) & tick & rem_one & ~fifo.rec_valid & last):
             m.d.comb += [ip[i].vel_in.eq(0) for i in range(n)]
 
         with m.If(ramp_clear | blk_d):
-            m.d.sync += [r.eq(0) for r in ra + rb]
+            m.d.sync += r_on.eq(0)
         m.d.sync += flags.eq((flags & ~self.clear_flags) | set_flags)
         return m
+
+
+def _and_or(terms: list[tuple[Value, Value]]) -> Value:
+    """The OR of ``value if enable else 0`` over ``terms`` (one-hot enables: a multiplexer
+    whose select lines already carry the per-input conditions)."""
+    out = 0
+    for en, value in terms:
+        out = out | Mux(en, value, 0)
+    return out

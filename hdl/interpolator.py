@@ -10,18 +10,21 @@ integer part (floor) of ``acc``.
 Per cycle (priority order), at the end of the cycle:
 
 - ``rebase``: ``acc <- rebase_pos + 1/2`` step (the mid-step bias), ``vel, d2, d3 <- 0``;
-- ``load``: ``acc <- p0``, ``vel <- d1``, ``d2 <- d2_in``, ``d3 <- d3_in`` (record start);
+- ``load``: ``acc <- p0``, ``vel <- d1`` (0 with ``zero_vel``), ``d2 <- d2_in``,
+  ``d3 <- d3_in`` (record start);
 - otherwise ``acc <- acc + vel`` and, with ``zero_vel``: ``vel <- 0``; else with ``advance``:
   ``vel <- vel + d2``, ``d2 <- d2 + d3``; with ``set_vel`` instead: ``vel <- vel_in`` (the
   ramp's value).
 
 ``zero_vel`` lets the datapath stop an axis at once and rebase it one cycle later: the wide
 ``acc``/``d2``/``d3`` rebase then hangs off a register instead of the interlocks' ``kill``.
+It wins over ``load`` for the velocity, so the datapath need not take its load decision
+back in the cycle of a kill (the rebase that follows overwrites the rest).
 """
 
 from __future__ import annotations
 
-from amaranth import Cat, Const, Module, Signal, signed
+from amaranth import Cat, Const, Module, Mux, Signal, signed
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -58,7 +61,7 @@ class AxisInterpolator(wiring.Component):
     rebase : In(1)
         Set the position to ``rebase_pos`` (+1/2 step) and stop.
     zero_vel : In(1)
-        Set the velocity to 0 (only without ``load``); the position keeps its value.
+        Set the velocity to 0 (also with ``load``); the position keeps its value.
     rebase_pos : In(signed(32))
         Position [steps] to rebase on (the emitted position after an abort).
     cmd : Out(signed(32))
@@ -110,7 +113,7 @@ class AxisInterpolator(wiring.Component):
         with m.Elif(self.load):
             m.d.sync += [
                 acc.eq(self.p0 << (frac - P0.frac)),
-                self.vel.eq(self.d1 << (ACC_FRAC - D1.frac)),
+                self.vel.eq(Mux(self.zero_vel, 0, self.d1 << (ACC_FRAC - D1.frac))),
                 d2.eq(self.d2_in << (ACC_FRAC - D2.frac)),
                 d3.eq(self.d3_in),
             ]

@@ -142,7 +142,9 @@ class RampPipeline(wiring.Component):
     """:class:`AxisRamp`'s function split into :data:`RAMP_LATENCY` register stages. Operands
     enter with ``in_valid`` in cycle c; the result is on the outputs with ``out_valid`` in cycle
     ``c + RAMP_LATENCY`` (to be registered at its end). One axis may enter every cycle;
-    ``flush`` drops everything.
+    ``flush`` in cycle f drops every operand that entered in cycles f - RAMP_LATENCY + 1 .. f
+    (the result on the outputs in cycle f itself still has ``out_valid``: no gate after the
+    stage-6 flip-flop).
 
     Every output comes straight from a stage-6 flip-flop: the velocity add happens before that
     register, so the consumer's logic starts at a flip-flop. Each operand is carried only as
@@ -178,7 +180,7 @@ class RampPipeline(wiring.Component):
         As :class:`AxisRamp`, but only :data:`RAMP_JERK_W` bits wide: the 32-bit ``JERK``
         register as it is.
     flush : In(1)
-        Invalidate every stage.
+        Invalidate every stage at the end of this cycle.
     out_valid, out_stop, out_axis : Out
         The tags of the result on the outputs.
     vel_next, a_next, brake_next : Out
@@ -406,7 +408,7 @@ class RampPipeline(wiring.Component):
         ]
 
         m.d.comb += [
-            self.out_valid.eq(ok[-1] & ~self.flush), self.out_stop.eq(stop[-1]),
+            self.out_valid.eq(ok[-1]), self.out_stop.eq(stop[-1]),
             self.out_axis.eq(axis[-1]),
             self.vel_next.eq(vel6), self.vel_next_zero.eq(vz6),
             self.a_next.eq(an6), self.brake_next.eq(bn6),

@@ -53,6 +53,9 @@ class SegmentFifo(wiring.Component):
         Consume the shadow record (only when ``rec_valid``).
     rec_valid : Out(1)
         The shadow holds the next record.
+    rec_valid_next : Out(1)
+        ``rec_valid`` of the next cycle (its flip-flop's input), for decisions taken a cycle
+        ahead.
     rec_n_minus1 : Out(N_MAX_LOG2)
         Its tick count minus one.
     rec_last : Out(1)
@@ -79,6 +82,7 @@ class SegmentFifo(wiring.Component):
             "flush": In(1),
             "take": In(1),
             "rec_valid": Out(1),
+            "rec_valid_next": Out(1),
             "rec_n_minus1": Out(N_MAX_LOG2),
             "rec_last": Out(1),
             "rec_p0": Out(signed(P0.width)).array(axes),
@@ -109,7 +113,6 @@ class SegmentFifo(wiring.Component):
         pf_active = Signal()
         pf_cnt = Signal(range(W))
         cap_en = Signal()
-        cap_idx = Signal(range(W))
 
         # record fields, straight from the shadow words
         extra = W > 4 * self.axes
@@ -157,25 +160,38 @@ class SegmentFifo(wiring.Component):
             with m.Else():
                 m.d.sync += widx.eq(widx + 1)
 
-        # prefetch side: one word address a cycle, data captured one cycle later
-        m.d.comb += rp.addr.eq(rbase + pf_cnt)
-        m.d.sync += [cap_en.eq(pf_active), cap_idx.eq(pf_cnt)]
+        # prefetch side: word k of the record is captured into the shadow in cycle c0 + k + 2.
+        # The memory's output goes to a register first (rdata_q), not into the capture's word
+        # select: a block RAM's clock-to-output leaves no time for logic after it. So word k is
+        # addressed one cycle earlier than it is counted (c0 + k: the address of word 0 is
+        # rbase already in the cycle the prefetch is decided, word k + 1 while pf_cnt is k).
+        ridx = Signal(range(W))  # the word addressed this cycle
+        rdata_q = Signal(32)
+        start_pf = Signal()
+        m.d.comb += [rp.addr.eq(rbase + ridx),
+                     start_pf.eq(~pf_active & ~shadow_valid & ~cap_en & (count != 0))]
+        # which shadow word captures: one flip-flop per word (cap_hot), so that no single
+        # net enables all W * 32 shadow flip-flops; pop (the last word) is one of them
+        cap_hot = Signal(W)
+        m.d.sync += [cap_en.eq(pf_active), rdata_q.eq(rp.data),
+                     cap_hot.eq(Mux(pf_active, 1 << pf_cnt, 0))]
+        with m.If(start_pf | (pf_active & (pf_cnt != W - 1))):
+            m.d.sync += ridx.eq(Mux(ridx == W - 1, 0, ridx + 1))
         with m.If(pf_active):
             with m.If(pf_cnt == W - 1):
                 m.d.sync += [pf_active.eq(0), pf_cnt.eq(0)]
             with m.Else():
                 m.d.sync += pf_cnt.eq(pf_cnt + 1)
-        with m.Elif(~shadow_valid & ~cap_en & (count != 0)):
+        with m.Elif(start_pf):
             m.d.sync += [pf_active.eq(1), pf_cnt.eq(0)]
-        with m.If(cap_en):
-            # One If per word rather than a Switch: Yosys writes one process per shadow word,
-            # and a Switch would be an incomplete case statement in each (CASEINCOMPLETE).
-            for i in range(W):
-                with m.If(cap_idx == i):
-                    m.d.sync += shadow[i].eq(rp.data)
-            with m.If(cap_idx == W - 1):
-                m.d.comb += pop.eq(1)
-                m.d.sync += rbase.eq(_wrap_add(rbase, W, total))
+        # One If per word rather than a Switch: Yosys writes one process per shadow word,
+        # and a Switch would be an incomplete case statement in each (CASEINCOMPLETE).
+        for i in range(W):
+            with m.If(cap_hot[i]):
+                m.d.sync += shadow[i].eq(rdata_q)
+        m.d.comb += pop.eq(cap_hot[W - 1])
+        with m.If(pop):
+            m.d.sync += rbase.eq(_wrap_add(rbase, W, total))
         # The sums come from early signals only: a commit counted without ``flush`` (a flush
         # clears the count anyway) and both levels, with and without the shadow, so the late
         # ``take`` and ``flush`` (the datapath's decisions) only choose.
@@ -188,11 +204,13 @@ class SegmentFifo(wiring.Component):
                      valid_next.eq(~self.take & (shadow_valid | pop))]
         m.d.sync += [count.eq(count_next), shadow_valid.eq(valid_next),
                      level.eq(Mux(self.take, count_next, level_keep))]
+        m.d.comb += self.rec_valid_next.eq(valid_next & ~self.flush)
 
         with m.If(self.flush):
             m.d.sync += [
                 shadow_valid.eq(0), widx.eq(0), discard.eq(0), wbase.eq(0), rbase.eq(0),
                 count.eq(0), level.eq(0), pf_active.eq(0), pf_cnt.eq(0), cap_en.eq(0),
+                ridx.eq(0), cap_hot.eq(0),
             ]
         return m
 

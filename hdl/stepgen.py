@@ -56,8 +56,10 @@ class StepGen(wiring.Component):
 
     Members
     -------
-    cmd : In(signed(32))
-        Commanded position [steps].
+    cmd_next : In(signed(32))
+        Commanded position [steps] of the next cycle: the generator registers it (``cmd`` in
+        the rules above is that register, 0 out of reset), so that the compare of the next
+        cycle can be prepared in this one.
     step_len, step_space, dir_setup, dir_hold : In(16)
         Timing [clock cycles], 0 acts as 1.
     inhibit_pos, inhibit_neg : In(1)
@@ -76,7 +78,7 @@ class StepGen(wiring.Component):
 
     def __init__(self) -> None:
         super().__init__({
-            "cmd": In(signed(POSITION.width)),
+            "cmd_next": In(signed(POSITION.width)),
             "step_len": In(_T),
             "step_space": In(_T),
             "dir_setup": In(_T),
@@ -96,10 +98,13 @@ class StepGen(wiring.Component):
         #
         # * ``ntarget = ~(slip + pos)`` replaces ``slip`` as the register, updated in lockstep
         #   (``~pos`` on block, ``~cmd`` on a drop, -+1 with every rise), so that
-        #   ``diff = cmd + ntarget + 1`` is one carry chain and the drop needs no adder. It is
+        #   ``diff = cmd - target`` is one carry chain and the drop needs no adder. It is
         #   stored inverted so the chain needs no inverter in front of it.
-        # * ``due`` (``diff != 0``) comes from carry chains beside the subtraction (``cmd``
-        #   neither above nor below ``target``), not from a 32-bit OR tree after it.
+        # * ``due`` (``diff != 0``) and ``back`` (``diff < 0``) are registers: each cycle
+        #   prepares them for the next one, for each target the next cycle can have (kept,
+        #   moved by the rise, or set to ``pos`` / ``cmd`` by block / drop), from the next
+        #   command ``cmd_next``, and this cycle's decision only chooses. No carry chain is in
+        #   the loop from the compare through the decision back to the compare.
         # * A timer holds the raw timing value ``v`` and stands for ``max(v, 1) - 1``
         #   (``t_high``: for ``max(v, 1)``): a value <= 1 reads as 0, so a load needs neither
         #   the "0 acts as 1" mux nor a decrement; a timer counts down only while above 1.
@@ -118,10 +123,10 @@ class StepGen(wiring.Component):
 
         # ~(slip + pos) [steps], 32-bit wrap-around; slip = 0 and pos = 0 at reset
         ntarget = Signal(_P, init=(1 << _P) - 1)
-        diff = Signal(_P + 1)  # cmd - target as cmd + ~target + 1: bit 31 sign, bit 32 carry
-        diff_1 = Signal(_P + 1)  # cmd - target - 1 as cmd + ~target: bit 32 carry
-        due = Signal()
-        back = Signal()  # diff < 0 (when due): the pending step is toward -
+        cmd = Signal(signed(_P))
+        m.d.sync += cmd.eq(self.cmd_next)
+        due = Signal()  # cmd != target (registered, see above)
+        back = Signal()  # cmd - target < 0 (when due): the pending step is toward -
         drop = Signal()
         rise = Signal()
         turn = Signal()
@@ -132,7 +137,7 @@ class StepGen(wiring.Component):
         # Verilog backend as the bare signed name, and a 33-bit sum of two signed names would
         # be sign-extended by Verilog (not by the Amaranth simulator). One unsigned operand
         # makes the Verilog sum unsigned too.
-        cmd_u = self.cmd.as_unsigned()
+        cmd_u = self.cmd_next.as_unsigned()
         # Everything that does not depend on the compare is decided beside the carry chains,
         # once per side: the step (or reversal) a pending step toward + (``*_p``) or toward -
         # (``*_n``) would make. After the chains only a 2:1 choice by ``back`` and the AND with
@@ -153,14 +158,6 @@ class StepGen(wiring.Component):
                       & (self.step | Mux(self.dir, ~hold_done, ~done(t_pulse)))),
         ]
         m.d.comb += [
-            # the + 1 as a carry into bit 0, so that this is one adder and not (cmd + ntarget) + 1
-            # sharing diff_1's sum bits
-            diff.eq((Cat(1, cmd_u) + Cat(1, ntarget))[1:]),
-            diff_1.eq(cmd_u + ntarget),
-            # cmd != target: not (cmd >= target and cmd <= target), unsigned, from the carries
-            # out of the two sums: two bare carry chains.
-            due.eq(~diff[_P] | diff_1[_P]),
-            back.eq(diff[_P - 1]),
             drop.eq(due & Mux(back, self.inhibit_neg, self.inhibit_pos)),
             hold_done.eq(setup | done(t_dir)),
             setup_done.eq(~setup | done(t_dir)),
@@ -176,13 +173,49 @@ class StepGen(wiring.Component):
         # does not need ``due`` at all (with the enable on and no block, ``due`` is 1, so the
         # inhibit on ``back``'s side alone tells a drop from a rise).
         upd = Signal()
-        m.d.comb += upd.eq(self.block | due & Mux(back, self.inhibit_neg | rise_n,
-                                                   self.inhibit_pos | rise_p))
+        reset_to = Signal()  # with upd: the target becomes pos (block) or cmd (drop)
+        m.d.comb += [
+            upd.eq(self.block | due & Mux(back, self.inhibit_neg | rise_n,
+                                          self.inhibit_pos | rise_p)),
+            reset_to.eq(self.block | Mux(back, self.inhibit_neg, self.inhibit_pos)),
+        ]
+        x = Signal(_P)  # the target block or drop would set: pos or cmd
+        m.d.comb += x.eq(Mux(self.block, self.pos, cmd))
         with m.If(upd):
-            m.d.sync += ntarget.eq(
-                Mux(self.block, ~self.pos,
-                    Mux(Mux(back, self.inhibit_neg, self.inhibit_pos), ~self.cmd,
-                        ntarget + Mux(self.dir, -1, 1))))
+            m.d.sync += ntarget.eq(Mux(reset_to, ~x, ntarget + Mux(self.dir, -1, 1)))
+
+        # Next cycle's compare, per candidate target, from cmd_next (the + 1 of each
+        # subtraction as a carry into bit 0). Kept: d = cmd_next - target. Moved by the rise
+        # (target + 1 toward +, - 1 toward -): d - 1 or d + 1, whose flags follow from d's:
+        # d - 1 is 0 iff d == 1 and flips d's sign bit iff d's low 31 bits are 0; d + 1 is 0
+        # iff d == -1 and flips it iff they are all 1. Set to pos or cmd: cmd_next - pos and
+        # cmd_next - cmd, both, so that block (late: the interlocks' kill) only chooses.
+        d = Signal(_P)
+        d_pos, d_cmd = Signal(_P), Signal(_P)
+        m.d.comb += [d.eq((Cat(1, cmd_u) + Cat(1, ntarget))[1:]),
+                     d_pos.eq((Cat(1, cmd_u) + Cat(1, ~self.pos))[1:]),
+                     d_cmd.eq((Cat(1, cmd_u) + Cat(1, ~cmd))[1:])]
+        lo_zero, lo_ones = Signal(), Signal()  # d's bits 1..30
+        m.d.comb += [lo_zero.eq(d[1:_P - 1] == 0), lo_ones.eq(d[1:_P - 1].all())]
+        due_keep, due_up, due_dn, back_up, back_dn = (Signal() for _ in range(5))
+        m.d.comb += [
+            due_keep.eq(~(lo_zero & ~d[0] & ~d[_P - 1])),
+            due_up.eq(~(lo_zero & d[0] & ~d[_P - 1])),  # d != 1
+            due_dn.eq(~(lo_ones & d[0] & d[_P - 1])),  # d != -1
+            back_up.eq(d[_P - 1] ^ (lo_zero & ~d[0])),
+            back_dn.eq(d[_P - 1] ^ (lo_ones & d[0])),
+        ]
+        due_pos, due_cmd = Signal(), Signal()
+        m.d.comb += [due_pos.eq(d_pos != 0), due_cmd.eq(d_cmd != 0)]
+        with m.If(self.block):
+            m.d.sync += [due.eq(due_pos), back.eq(d_pos[_P - 1])]
+        with m.Elif(upd & reset_to):  # a drop
+            m.d.sync += [due.eq(due_cmd), back.eq(d_cmd[_P - 1])]
+        with m.Elif(upd):  # a rise toward dir
+            m.d.sync += [due.eq(Mux(self.dir, due_up, due_dn)),
+                         back.eq(Mux(self.dir, back_up, back_dn))]
+        with m.Else():
+            m.d.sync += [due.eq(due_keep), back.eq(d[_P - 1])]
 
         with m.If(rise):
             m.d.sync += [

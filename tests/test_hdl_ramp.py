@@ -93,8 +93,9 @@ def check(ops: list[Op | None], flush: set[int] = frozenset()) -> int:
     outs = run_pipeline(ops, flush)
     killed = set()
     for c, op in enumerate(ops):
-        # a flush in any cycle c..c+L kills the op that entered in cycle c
-        if op is not None and any(f in flush for f in range(c, c + RAMP_LATENCY + 1)):
+        # a flush in any cycle c..c+L-1 kills the op that entered in cycle c (one in the
+        # result's own cycle c+L does not: it acts on the stages, not on the outputs)
+        if op is not None and any(f in flush for f in range(c, c + RAMP_LATENCY)):
             killed.add(c)
     checked = 0
     for c, out in enumerate(outs):

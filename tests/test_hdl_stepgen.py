@@ -8,7 +8,9 @@ command jumping (small moves, large jumps, 32-bit wrap-around), inhibits and ``b
 and step timings (0 included) that stay put, drift, or change every cycle.
 
 Cycle convention: the testbench drives the inputs of cycle ``c``, reads the outputs of cycle
-``c`` (``step``, ``dir``, ``pos`` registered, ``timing_wait`` combinational), then ticks.
+``c`` (``step``, ``dir``, ``pos`` registered, ``timing_wait`` combinational), then ticks. The
+generator takes the command one cycle ahead (``cmd_next``, registered inside): in cycle ``c``
+the testbench drives ``cmd[c + 1]``, and every sequence starts with the reset command, 0.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from amaranth.sim import Simulator
 
 from hdl.stepgen import StepGen
 from sim.model.stepgen import StepGenModel
+from sim.runner import for_simulation
 
 TIMINGS = ("step_len", "step_space", "dir_setup", "dir_hold")
 LEVELS = ("inhibit_pos", "inhibit_neg", "block")
@@ -43,6 +46,12 @@ class Inputs:
 
     def __len__(self) -> int:
         return len(self.cmd)
+
+    def from_reset(self) -> Inputs:
+        """The same sequence after one cycle at the reset command 0 (the generator's registered
+        command starts there), with cycle 0's timings and levels."""
+        return Inputs([0, *self.cmd], {k: v[:1] + v for k, v in self.timing.items()},
+                      {k: v[:1] + v for k, v in self.level.items()})
 
 
 class ReferenceStepGen:
@@ -110,10 +119,12 @@ def run_rtl(inp: Inputs) -> tuple[list[tuple[int, ...]], int]:
     dut = StepGen()
     seen: list[tuple[int, ...]] = []
     final: list[int] = []
+    n = len(inp)
+    assert inp.cmd[0] == 0, "the registered command is 0 out of reset: use Inputs.from_reset"
 
     async def bench(ctx):
-        for c in range(len(inp)):
-            ctx.set(dut.cmd, inp.cmd[c])
+        for c in range(n):
+            ctx.set(dut.cmd_next, inp.cmd[min(c + 1, n - 1)])
             for name in TIMINGS:
                 ctx.set(getattr(dut, name), inp.timing[name][c])
             for name in LEVELS:
@@ -189,7 +200,7 @@ def random_inputs(seed: int, n: int) -> Inputs:
             if rng.random() < p or (lv_val[k] and rng.random() < 0.1):
                 lv_val[k] ^= 1
             level[k].append(lv_val[k])
-    return Inputs(cmd, timing, level)
+    return Inputs(cmd, timing, level).from_reset()
 
 
 def first_mismatch(a: list[tuple[int, ...]], b: list[tuple[int, ...]]) -> int | None:
@@ -263,7 +274,7 @@ def test_inputs_changing_every_cycle():
         timing={k: [rng.choice([0, 1, 2, 3, 65535]) if rng.random() < 0.02 else
                     rng.randrange(4) for _ in range(n)] for k in TIMINGS},
         level={k: [int(rng.random() < 0.3) for _ in range(n)] for k in LEVELS},
-    )
+    ).from_reset()
     check_against_references(inp, "all inputs random")
 
 
@@ -277,20 +288,22 @@ def test_full_range_timing_values():
         level={k: [0] * n for k in LEVELS},
     )
     inp.timing["step_len"] = [0] * 300 + [37] * (n - 300)
+    inp = inp.from_reset()
     check_against_references(inp, "large timings")
 
 
 _TB = """
 module tb;
   reg clk = 0, rst = 0;
-  reg [31:0] cmd;
+  reg [31:0] cmd_next;
   reg [15:0] step_len, step_space, dir_setup, dir_hold;
   reg inhibit_pos, inhibit_neg, block;
   wire step, dir, timing_wait;
   wire [31:0] pos;
-  stepgen dut(.clk(clk), .rst(rst), .cmd(cmd), .step_len(step_len), .step_space(step_space),
-              .dir_setup(dir_setup), .dir_hold(dir_hold), .inhibit_pos(inhibit_pos),
-              .inhibit_neg(inhibit_neg), .block(block), .step(step), .dir(dir), .pos(pos),
+  stepgen dut(.clk(clk), .rst(rst), .cmd_next(cmd_next), .step_len(step_len),
+              .step_space(step_space), .dir_setup(dir_setup), .dir_hold(dir_hold),
+              .inhibit_pos(inhibit_pos), .inhibit_neg(inhibit_neg), .block(block),
+              .step(step), .dir(dir), .pos(pos),
               .timing_wait(timing_wait));
   reg [98:0] stim [0:N - 1];
   integer c, f;
@@ -298,7 +311,8 @@ module tb;
     $readmemh("stim.hex", stim);
     f = $fopen("out.txt", "w");
     for (c = 0; c < N; c = c + 1) begin
-      {block, inhibit_neg, inhibit_pos, dir_hold, dir_setup, step_space, step_len, cmd} = stim[c];
+      {block, inhibit_neg, inhibit_pos, dir_hold, dir_setup, step_space, step_len, cmd_next}
+        = stim[c];
       #1 $fwrite(f, "%0d %0d %0d %0d\\n", step, dir, pos, timing_wait);
       #1 clk = 1;
       #1 clk = 0;
@@ -316,11 +330,14 @@ def test_generated_verilog_matches_reference(tmp_path):
     can disagree, e.g. on the extension of a signed operand in a wider sum."""
     inp = random_inputs(11, 6000)
     n = len(inp)
-    (tmp_path / "stepgen.v").write_text(verilog.convert(StepGen(), name="stepgen", emit_src=False))
+    # as every simulation build: sim.runner.for_simulation wakes Yosys' always @* blocks at 0
+    text = verilog.convert(StepGen(), name="stepgen", emit_src=False)
+    (tmp_path / "stepgen.v").write_text(for_simulation(text))
     (tmp_path / "tb.v").write_text(_TB.replace("N - 1", str(n - 1)).replace("< N", f"< {n}"))
     rows = []
+    assert inp.cmd[0] == 0
     for c in range(n):
-        word = inp.cmd[c] & 0xFFFFFFFF
+        word = inp.cmd[min(c + 1, n - 1)] & 0xFFFFFFFF  # cmd_next
         for k, name in enumerate(TIMINGS):
             word |= inp.timing[name][c] << (32 + 16 * k)
         for k, name in enumerate(LEVELS):
