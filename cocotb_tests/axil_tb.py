@@ -300,6 +300,81 @@ async def back_to_back_throughput(dut: Any) -> None:
     assert t_write / n < 1.1 and t_read / n < 1.1, f"not full rate: {figures}"
 
 
+def _pauses(rng: random.Random, p: float):
+    """An endless pause pattern for a cocotbext-axi channel: bursts of stalls, then runs."""
+    while True:
+        stall = rng.random() < p
+        for _ in range(rng.randint(1, 6)):
+            yield stall
+
+
+@cocotb.test()
+async def backpressure_on_every_channel(dut: Any) -> None:
+    """Random stalls on all five channels (valid held back on AW / W / AR, ready held low on
+    B / R) with writes and reads in flight together, mapped and unmapped addresses mixed: every
+    response belongs to its own transaction (OKAY / SLVERR by its address), the reads of a
+    register being counted up never go back in time, and every register ends as the model
+    says."""
+    tb = TB(dut)
+    await tb.reset()
+    rng = random.Random(977)
+    w, r = tb.axi.write_if, tb.axi.read_if
+    for channel, p in ((w.aw_channel, 0.3), (w.w_channel, 0.4), (w.b_channel, 0.5),
+                       (r.ar_channel, 0.3), (r.r_channel, 0.5)):
+        channel.set_pause_generator(_pauses(rng, p))
+    counter = REGMAP.by_name("WDT_PERIOD").offset
+    plain = [reg for reg in REGMAP if reg.access is Access.RW and reg.wide is None
+             and reg.name != "WDT_PERIOD"][:6]
+    n = 300
+    writes, reads, expect_w, expect_r = [], [], [], []
+    value = 0
+    for _ in range(n):
+        kind = rng.random()
+        if kind < 0.4:
+            value += 1
+            writes.append(tb.axi.init_write(counter, value.to_bytes(4, "little")))
+            expect_w.append(True)
+        elif kind < 0.6:
+            reg = rng.choice(plain)
+            word = rng.getrandbits(32)
+            writes.append(tb.axi.init_write(reg.offset, word.to_bytes(4, "little")))
+            tb.model.write_word(reg.offset, word)
+            expect_w.append(True)
+        elif kind < 0.7:
+            writes.append(tb.axi.init_write(rng.choice(UNMAPPED), bytes(4)))
+            expect_w.append(False)
+        elif kind < 0.9:
+            reads.append(tb.axi.init_read(counter, 4))
+            expect_r.append(True)
+        else:
+            reads.append(tb.axi.init_read(rng.choice(UNMAPPED), 4))
+            expect_r.append(False)
+    for e in writes + reads:
+        await with_timeout(e.wait(), 200, "us")
+    for channel in (w.aw_channel, w.w_channel, w.b_channel, r.ar_channel, r.r_channel):
+        channel.clear_pause_generator()
+        channel.pause = False  # clearing keeps the last value
+
+    def wrong(got: list[bool], want: list[bool]) -> list[int]:
+        return [i for i, (a, b) in enumerate(zip(got, want, strict=True)) if a != b][:5]
+
+    got_w = [e.data.resp == 0 for e in writes]
+    got_r = [e.data.resp == 0 for e in reads]
+    assert got_w == expect_w, f"write responses not their own at {wrong(got_w, expect_w)}"
+    assert got_r == expect_r, f"read responses not their own at {wrong(got_r, expect_r)}"
+    seen = [int.from_bytes(e.data.data, "little") for e, ok in zip(reads, expect_r, strict=True)
+            if ok]
+    assert all(a <= b for a, b in pairwise(seen)) and seen[-1] <= value, seen
+    unmapped = [int.from_bytes(e.data.data, "little") for e, ok in
+                zip(reads, expect_r, strict=True) if not ok]
+    assert not any(unmapped), f"unmapped reads returned data: {unmapped[:5]}"
+    assert (await tb.read(counter))[0] == value
+    for reg in plain:
+        assert (await tb.read(reg.offset))[0] == tb.model.read_word(reg.offset)[0], reg.name
+    dut._log.info("backpressure: %d writes, %d reads, %d counter values seen",
+                  len(writes), len(reads), len(set(seen)))
+
+
 @cocotb.test()
 async def concurrent_reads_and_writes(dut: Any) -> None:
     """Read and write streams at once share the CSR bus: both progress, reads see the writes

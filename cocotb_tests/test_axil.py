@@ -106,7 +106,8 @@ def _run(name: str, testcase: str | None, env: dict[str, str] | None = None) -> 
 def test_axil_register_semantics() -> None:
     _run("axil", "reset_values,unmapped_and_read_only_answer_slverr,access_kinds,"
                  "wstrb_partial_writes_and_channel_order,wide_reads_are_atomic,"
-                 "back_to_back_throughput,concurrent_reads_and_writes")
+                 "back_to_back_throughput,concurrent_reads_and_writes,"
+                 "backpressure_on_every_channel")
 
 
 def test_axil_fuzz() -> None:

@@ -55,8 +55,9 @@ class AXI4LiteSlave(wiring.Component):
     combinational path from an input to an output (AXI's rule for interfaces), and the CSR
     bus is driven from registers, so the handshake logic and the bank's address decoding
     never share a clock cycle. AW and W are accepted independently, in any order; a write is
-    issued on the CSR bus once both are held and the B channel is free (or being freed). One
-    access per cycle on the CSR bus: a read and a write ready together alternate.
+    issued on the CSR bus once both are held and its two-entry B queue has room. Reads wait
+    for room in their R queue likewise, so neither ``bready`` nor ``rready`` reaches the CSR
+    strobe. One access per cycle on the CSR bus: a read and a write ready together alternate.
 
     Timing: a beat handshaken in cycle ``h`` is held from ``h + 1``; the CSR strobe comes in
     ``h + 1`` at the earliest (for a write, ``h`` = the later of the AW / W handshakes) and the
@@ -101,9 +102,13 @@ class AXI4LiteSlave(wiring.Component):
 
         prefer_read = Signal()  # alternate when a read and a write are ready together
         want_w, want_r = Signal(), Signal()
+        b_full, b_resp = _response_queue(m, "b", take_w, p["bvalid"], p["bready"], csr.w_err)
+        r_full, r_word = _response_queue(m, "r", take_r, p["rvalid"], p["rready"],
+                                         Cat(csr.r_data, csr.r_err))
         m.d.comb += [
-            want_w.eq(aw_v & w_v & (~p["bvalid"] | p["bready"])),
-            want_r.eq(ar_v & (~p["rvalid"] | p["rready"])),
+            # a response queue with room (its second entry free): no ready input in the issue
+            want_w.eq(aw_v & w_v & ~b_full),
+            want_r.eq(ar_v & ~r_full),
             take_r.eq(want_r & (~want_w | prefer_read)),
             take_w.eq(want_w & ~take_r),
             p["awready"].eq(aw_ready), p["wready"].eq(w_ready), p["arready"].eq(ar_ready),
@@ -115,25 +120,50 @@ class AXI4LiteSlave(wiring.Component):
             csr.w_stb.eq(take_w),
             csr.w_data.eq(w_beat[:32]),
             csr.w_mask.eq(w_beat[32:]),
-            # Responses: the bank holds r_data / r_err / w_err until its next strobe.
-            p["rdata"].eq(csr.r_data),
-            p["rresp"].eq(Mux(csr.r_err, SLVERR, OKAY)),
-            p["bresp"].eq(Mux(csr.w_err, SLVERR, OKAY)),
+            p["rdata"].eq(r_word[:32]),
+            p["rresp"].eq(Mux(r_word[32], SLVERR, OKAY)),
+            p["bresp"].eq(Mux(b_resp, SLVERR, OKAY)),
         ]
         with m.If(take_r):
             m.d.sync += prefer_read.eq(0)
         with m.Elif(take_w):
             m.d.sync += prefer_read.eq(1)
 
-        with m.If(take_w):
-            m.d.sync += p["bvalid"].eq(1)
-        with m.Elif(p["bready"]):
-            m.d.sync += p["bvalid"].eq(0)
-        with m.If(take_r):
-            m.d.sync += p["rvalid"].eq(1)
-        with m.Elif(p["rready"]):
-            m.d.sync += p["rvalid"].eq(0)
         return m
+
+
+def _response_queue(m: Module, name: str, issue: Value, valid: Signal, ready: Value,
+                    result: Value):
+    """A two-entry queue of B or R responses: ``(full, head)``; drives ``valid``.
+
+    A strobe (``issue``) in cycle c reserves an entry at the end of c: the head if it is free
+    or being taken, else the second. The bank holds the access' ``result`` from c + 1 until
+    its next strobe, so an entry reads it live in the cycle after its issue ("fresh") and keeps
+    a copy from then on. ``full`` (the second entry taken) is the only thing the issue waits
+    for: a flip-flop, so the master's ``ready`` never reaches the CSR strobe, and with a ready
+    master the second entry stays free (one response per cycle).
+    """
+    w = len(result)
+    head, head_fresh = Signal(w, name=f"{name}_head"), Signal(name=f"{name}_head_fresh")
+    second, second_v = Signal(w, name=f"{name}_second"), Signal(name=f"{name}_second_valid")
+    second_fresh = Signal(name=f"{name}_second_fresh")
+    now_head, now_second = Signal(w), Signal(w)  # each entry's response this cycle
+    m.d.comb += [now_head.eq(Mux(head_fresh, result, head)),
+                 now_second.eq(Mux(second_fresh, result, second))]
+    m.d.sync += [head.eq(now_head), second.eq(now_second), head_fresh.eq(0),
+                 second_fresh.eq(0)]
+    leave = valid & ready
+    with m.If(issue):  # the second entry is free here (full blocks the issue)
+        with m.If(~valid | ready):
+            m.d.sync += [valid.eq(1), head_fresh.eq(1)]
+        with m.Else():
+            m.d.sync += [second_v.eq(1), second_fresh.eq(1)]
+    with m.Elif(leave):
+        with m.If(second_v):
+            m.d.sync += [head.eq(now_second), second_v.eq(0)]
+        with m.Else():
+            m.d.sync += valid.eq(0)
+    return second_v, now_head
 
 
 def _skid(m: Module, name: str, valid: Value, data: Value, take: Value):

@@ -189,24 +189,30 @@ class StepGen(wiring.Component):
         # (target + 1 toward +, - 1 toward -): d - 1 or d + 1, whose flags follow from d's:
         # d - 1 is 0 iff d == 1 and flips d's sign bit iff d's low 31 bits are 0; d + 1 is 0
         # iff d == -1 and flips it iff they are all 1. Set to pos or cmd: cmd_next - pos and
-        # cmd_next - cmd, both, so that block (late: the interlocks' kill) only chooses.
+        # cmd_next - cmd, both, so that block (late: the interlocks' kill) only chooses. Every
+        # "is 0" that is an equality of two registers (d == 0, d's low 31 bits == 0, and the
+        # two set-to differences) is tested as one, bit by bit, beside the subtraction that
+        # gives the sign, not after it.
         d = Signal(_P)
         d_pos, d_cmd = Signal(_P), Signal(_P)
         m.d.comb += [d.eq((Cat(1, cmd_u) + Cat(1, ntarget))[1:]),
                      d_pos.eq((Cat(1, cmd_u) + Cat(1, ~self.pos))[1:]),
                      d_cmd.eq((Cat(1, cmd_u) + Cat(1, ~cmd))[1:])]
         lo_zero, lo_ones = Signal(), Signal()  # d's bits 1..30
-        m.d.comb += [lo_zero.eq(d[1:_P - 1] == 0), lo_ones.eq(d[1:_P - 1].all())]
+        low_eq = Signal()  # d's bits 0..30 are 0: cmd_next and target agree there
+        m.d.comb += [lo_zero.eq(d[1:_P - 1] == 0), lo_ones.eq(d[1:_P - 1].all()),
+                     low_eq.eq(cmd_u[:_P - 1] == ~ntarget[:_P - 1])]
         due_keep, due_up, due_dn, back_up, back_dn = (Signal() for _ in range(5))
         m.d.comb += [
-            due_keep.eq(~(lo_zero & ~d[0] & ~d[_P - 1])),
+            due_keep.eq(cmd_u != ~ntarget),
             due_up.eq(~(lo_zero & d[0] & ~d[_P - 1])),  # d != 1
             due_dn.eq(~(lo_ones & d[0] & d[_P - 1])),  # d != -1
-            back_up.eq(d[_P - 1] ^ (lo_zero & ~d[0])),
+            back_up.eq(d[_P - 1] ^ low_eq),
             back_dn.eq(d[_P - 1] ^ (lo_ones & d[0])),
         ]
         due_pos, due_cmd = Signal(), Signal()
-        m.d.comb += [due_pos.eq(d_pos != 0), due_cmd.eq(d_cmd != 0)]
+        m.d.comb += [due_pos.eq(cmd_u != self.pos.as_unsigned()),
+                     due_cmd.eq(cmd_u != cmd.as_unsigned())]
         with m.If(self.block):
             m.d.sync += [due.eq(due_pos), back.eq(d_pos[_P - 1])]
         with m.Elif(upd & reset_to):  # a drop

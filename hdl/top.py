@@ -169,14 +169,18 @@ class MotionCore(wiring.Component):
         # (step generators, state, FIFO) would otherwise share one clock cycle. So a kill in
         # cycle c blocks new step rises from c + 1 (no rise after c + 1): 3 cycles after the
         # synchronised E-stop with the minimum debounce, the enables still drop in cycle c.
+        # The limit inhibits take the same register (a switch read in cycle c admits no rise
+        # toward it after c + 1); AXIS_STATUS shows them unregistered.
         kill_q, stop_q = Signal(name="kill_q"), Signal(name="stop_q")
-        m.d.sync += [kill_q.eq(ilk.kill), stop_q.eq(ilk.stop_request)]
+        inh_pos_q, inh_neg_q = Signal(n, name="inhibit_pos_q"), Signal(n, name="inhibit_neg_q")
+        m.d.sync += [kill_q.eq(ilk.kill), stop_q.eq(ilk.stop_request),
+                     inh_pos_q.eq(ilk.inhibit_pos), inh_neg_q.eq(ilk.inhibit_neg)]
         ctrl = bank.ctrl
         m.d.comb += [
             dp.word_data.eq(bank.seg_data.word), dp.word_stb.eq(bank.seg_data.stb),
             dp.start.eq(ctrl.start), dp.stop.eq(ctrl.stop), dp.abort.eq(ctrl.abort),
             dp.kill.eq(kill_q), dp.stop_request.eq(stop_q),
-            dp.inhibit_pos.eq(ilk.inhibit_pos), dp.inhibit_neg.eq(ilk.inhibit_neg),
+            dp.inhibit_pos.eq(inh_pos_q), dp.inhibit_neg.eq(inh_neg_q),
             bank.config.axes.eq(n),
             bank.config.fifo_depth_log2.eq(self.fifo_depth.bit_length() - 1),
             bank.config.tick_log2.eq(self.tick_log2),

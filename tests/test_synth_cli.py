@@ -18,9 +18,12 @@ def test_missing_verilog_file_is_a_clear_error(tmp_path: Path,
     assert not (tmp_path / "out").exists()  # nothing written
 
 
-@pytest.mark.parametrize("seeds", ["0", "51"])
-def test_seed_count_out_of_range_is_a_clear_error(tmp_path: Path, seeds: str,
-                                                  capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["--seeds", seeds, "--out", str(tmp_path / "out")]) == 2
-    assert f"--seeds {seeds}: must be 1..50" in capsys.readouterr().err
+@pytest.mark.parametrize(("flag", "value", "allowed"), [
+    ("--seeds", "0", "1..50"), ("--seeds", "51", "1..50"),
+    ("--jobs", "0", "1..64"), ("--jobs", "65", "1..64"),
+])
+def test_count_out_of_range_is_a_clear_error(tmp_path: Path, flag: str, value: str, allowed: str,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([flag, value, "--out", str(tmp_path / "out")]) == 2
+    assert f"{flag} {value}: must be {allowed}" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()

@@ -9,7 +9,8 @@ The block models are composed exactly as ``hdl/top.py`` wires the blocks:
   the ``r_stb`` cycle (``read(cycle=r)``; the RTL registers them, R is valid at ``r + 1``).
 - :class:`sim.model.datapath.DatapathModel`: segment FIFO, interpolators, ramps, step generators.
 - :class:`sim.model.interlocks.InterlocksModel`: the fault register, its reactions (``kill``,
-  ``stop_request`` and the inhibits, fed back to the datapath in the same cycle), enables, IRQ.
+  ``stop_request`` and the inhibits, fed back to the datapath one cycle later, through the
+  top's register), enables, IRQ.
   The datapath's sticky flags are its spare faults, hidden in the cycle their clear applies.
 - :mod:`sim.model.inputs` (synchroniser, polarity, debounce) for the pins, and the watchdog
   rule of :mod:`sim.model.watchdog` (kept incrementally: :mod:`sim.model.watchdog_live`).
@@ -17,8 +18,9 @@ The block models are composed exactly as ``hdl/top.py`` wires the blocks:
 Relation to AXI4-Lite (``hdl/axi_lite.py``): the slave registers every beat, so ``r_stb`` is
 the cycle after the AR handshake at the earliest and ``w_stb`` the cycle after the later of the
 AW / W handshakes at the earliest; either way the response (R or B) is valid one cycle after
-the strobe, which is how a testbench recovers the strobe cycle. Cycles are numbered as everywhere in ``sim.model``: cycle 0 is the first clock period
-after reset; an output "at cycle c" is its value during cycle c.
+the strobe, which is how a testbench recovers the strobe cycle. Cycles are numbered as
+everywhere in ``sim.model``: cycle 0 is the first clock period after reset; an output "at
+cycle c" is its value during cycle c.
 
 Event driven: the loop visits a cycle only where an input arrives, a block model's registers
 change (datapath control events, interlocks settling, conditioned input and watchdog changes),
@@ -206,9 +208,9 @@ class CoreModel(RegisterSide):
                 feed.append((("inhibit_neg", a), out["inhibit_neg"] >> a & 1))
             for key, v in feed:
                 if self._dp_levels.get(key, 0) != v:
-                    # kill / stop_request pass one register in the top (hdl.top): from c + 1
-                    delay = 1 if key[0] in ("kill", "stop_request") else 0
-                    dp.set_level(c + delay, key[0], v, key[1])
+                    # kill / stop_request and the inhibits pass one register in the top
+                    # (hdl.top): from c + 1
+                    dp.set_level(c + 1, key[0], v, key[1])
                     self._dp_levels[key] = v
         fifo_low = int(dp.fifo_level() < b.field("FIFO_LOW_WATER", "records"))
         irq = out["irq"] | (fifo_low & b.field("IRQ_ENABLE", "fifo_low"))
