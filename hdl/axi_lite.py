@@ -55,9 +55,10 @@ class AXI4LiteSlave(wiring.Component):
     combinational path from an input to an output (AXI's rule for interfaces), and the CSR
     bus is driven from registers, so the handshake logic and the bank's address decoding
     never share a clock cycle. AW and W are accepted independently, in any order; a write is
-    issued on the CSR bus once both are held and its two-entry B queue has room. Reads wait
-    for room in their R queue likewise, so neither ``bready`` nor ``rready`` reaches the CSR
-    strobe. One access per cycle on the CSR bus: a read and a write ready together alternate.
+    issued on the CSR bus once both are held and its two-entry B queue has room (so
+    ``bready`` does not reach the write strobe); a read once it is held and the R channel is
+    free or being freed. One access per cycle on the CSR bus: a read and a write ready
+    together alternate.
 
     Timing: a beat handshaken in cycle ``h`` is held from ``h + 1``; the CSR strobe comes in
     ``h + 1`` at the earliest (for a write, ``h`` = the later of the AW / W handshakes) and the
@@ -103,12 +104,13 @@ class AXI4LiteSlave(wiring.Component):
         prefer_read = Signal()  # alternate when a read and a write are ready together
         want_w, want_r = Signal(), Signal()
         b_full, b_resp = _response_queue(m, "b", take_w, p["bvalid"], p["bready"], csr.w_err)
-        r_full, r_word = _response_queue(m, "r", take_r, p["rvalid"], p["rready"],
-                                         Cat(csr.r_data, csr.r_err))
         m.d.comb += [
-            # a response queue with room (its second entry free): no ready input in the issue
+            # a write waits for room in the B queue (its second entry free), not for bready
             want_w.eq(aw_v & w_v & ~b_full),
-            want_r.eq(ar_v & ~r_full),
+            # a read waits for the R channel: the bank holds the read data (and the read-back
+            # RAM its output) until the next read strobe, and a copy of them would put the
+            # RAM's clock-to-output in front of a register
+            want_r.eq(ar_v & (~p["rvalid"] | p["rready"])),
             take_r.eq(want_r & (~want_w | prefer_read)),
             take_w.eq(want_w & ~take_r),
             p["awready"].eq(aw_ready), p["wready"].eq(w_ready), p["arready"].eq(ar_ready),
@@ -120,8 +122,8 @@ class AXI4LiteSlave(wiring.Component):
             csr.w_stb.eq(take_w),
             csr.w_data.eq(w_beat[:32]),
             csr.w_mask.eq(w_beat[32:]),
-            p["rdata"].eq(r_word[:32]),
-            p["rresp"].eq(Mux(r_word[32], SLVERR, OKAY)),
+            p["rdata"].eq(csr.r_data),
+            p["rresp"].eq(Mux(csr.r_err, SLVERR, OKAY)),
             p["bresp"].eq(Mux(b_resp, SLVERR, OKAY)),
         ]
         with m.If(take_r):
@@ -129,12 +131,16 @@ class AXI4LiteSlave(wiring.Component):
         with m.Elif(take_w):
             m.d.sync += prefer_read.eq(1)
 
+        with m.If(take_r):
+            m.d.sync += p["rvalid"].eq(1)
+        with m.Elif(p["rready"]):
+            m.d.sync += p["rvalid"].eq(0)
         return m
 
 
 def _response_queue(m: Module, name: str, issue: Value, valid: Signal, ready: Value,
                     result: Value):
-    """A two-entry queue of B or R responses: ``(full, head)``; drives ``valid``.
+    """A two-entry queue of B responses: ``(full, head)``; drives ``valid``.
 
     A strobe (``issue``) in cycle c reserves an entry at the end of c: the head if it is free
     or being taken, else the second. The bank holds the access' ``result`` from c + 1 until
