@@ -174,7 +174,7 @@ def replay(session: Session, end_cycle: int) -> tuple[CoreModel, list[str]]:
     return core, bad
 
 
-@cocotb.test()
+@cocotb.test(timeout_time=1, timeout_unit="ms")  # 30 us when it works; a lost handshake hangs
 async def bus_timing(dut: Any) -> None:
     """The transaction timing ``sim.model.bus.ModelBus`` assumes: back-to-back transactions 3
     cycles apart with the strobe 1 cycle after the call's edge; after a timer, on that edge."""

@@ -34,3 +34,13 @@ def test_core_model(clk_hz: int, tick_log2: int, fifo_depth: int, segments: int,
     print(f"RTL vs model: {got}")
     assert got["edge_mismatches"] == 0 and got["read_mismatches"] == 0, got
     assert got["edges_compared"] > 1000, got
+
+
+def test_bus_timing_on_verilator() -> None:
+    """The bus timing test on Verilator too, on the Verilog clock wrapper: there cocotb sees
+    each edge after the registers have moved, and a slave whose handshake relies on the other
+    order hangs (a skid-buffered slave did, while every Icarus test passed)."""
+    core = MotionCore(clk_hz=1_000_000, tick_log2=6, fifo_depth=32)
+    run_cocotb("core_model_bus_timing", core, "cocotb_tests.core_model_tb", hdl_clock_ns=1000,
+               testcase="bus_timing", sim="verilator",
+               extra_env={"PM_CLK_HZ": "1000000", "PM_TICK_LOG2": "6", "PM_FIFO_DEPTH": "32"})
