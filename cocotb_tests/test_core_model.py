@@ -17,19 +17,27 @@ SETTINGS = [
 ]
 
 
-@pytest.mark.parametrize(("clk_hz", "tick_log2", "fifo_depth", "segments", "jumps"), SETTINGS)
-def test_core_model(clk_hz: int, tick_log2: int, fifo_depth: int, segments: int,
-                    jumps: bool) -> None:
+def _run(name: str, clk_hz: int, tick_log2: int, fifo_depth: int, env: dict[str, str],
+         **kwargs: object) -> None:
+    """The core at one setting against ``cocotb_tests.core_model_tb`` on the Verilog clock."""
     core = MotionCore(clk_hz=clk_hz, tick_log2=tick_log2, fifo_depth=fifo_depth)
-    name = f"core_model_t{tick_log2}_f{fifo_depth}_j{int(jumps)}"
-    figures = BUILD_ROOT / f"{name}_{simulator()}.json"
-    figures.unlink(missing_ok=True)
     run_cocotb(
         name, core, "cocotb_tests.core_model_tb", hdl_clock_ns=round(1e9 / clk_hz),
         extra_env={"PM_CLK_HZ": str(clk_hz), "PM_TICK_LOG2": str(tick_log2),
-                   "PM_FIFO_DEPTH": str(fifo_depth), "PM_N_SEGMENTS": str(segments),
-                   "PM_JUMPS": str(int(jumps)), "PM_FIGURES": str(figures)},
+                   "PM_FIFO_DEPTH": str(fifo_depth), **env},
+        **kwargs,
     )
+
+
+@pytest.mark.parametrize(("clk_hz", "tick_log2", "fifo_depth", "segments", "jumps"), SETTINGS)
+def test_core_model(clk_hz: int, tick_log2: int, fifo_depth: int, segments: int,
+                    jumps: bool) -> None:
+    name = f"core_model_t{tick_log2}_f{fifo_depth}_j{int(jumps)}"
+    figures = BUILD_ROOT / f"{name}_{simulator()}.json"
+    figures.unlink(missing_ok=True)
+    _run(name, clk_hz, tick_log2, fifo_depth,
+         {"PM_N_SEGMENTS": str(segments), "PM_JUMPS": str(int(jumps)),
+          "PM_FIGURES": str(figures)})
     got = json.loads(figures.read_text())
     print(f"RTL vs model: {got}")
     assert got["edge_mismatches"] == 0 and got["read_mismatches"] == 0, got
@@ -40,7 +48,4 @@ def test_bus_timing_on_verilator() -> None:
     """The bus timing test on Verilator too, on the Verilog clock wrapper: there cocotb sees
     each edge after the registers have moved, and a slave whose handshake relies on the other
     order hangs (a skid-buffered slave did, while every Icarus test passed)."""
-    core = MotionCore(clk_hz=1_000_000, tick_log2=6, fifo_depth=32)
-    run_cocotb("core_model_bus_timing", core, "cocotb_tests.core_model_tb", hdl_clock_ns=1000,
-               testcase="bus_timing", sim="verilator",
-               extra_env={"PM_CLK_HZ": "1000000", "PM_TICK_LOG2": "6", "PM_FIFO_DEPTH": "32"})
+    _run("core_model_bus_timing", *SETTINGS[0][:3], {}, testcase="bus_timing", sim="verilator")

@@ -112,7 +112,7 @@ class SegmentFifo(wiring.Component):
         count = Signal(range(D + 1))  # committed records in memory
         pf_active = Signal()
         pf_cnt = Signal(range(W))
-        cap_en = Signal()
+        cap_en = Signal()  # a word is captured this cycle (cap_hot != 0, as its own flip-flop)
 
         # record fields, straight from the shadow words
         extra = W > 4 * self.axes

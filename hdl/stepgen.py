@@ -138,10 +138,10 @@ class StepGen(wiring.Component):
         # be sign-extended by Verilog (not by the Amaranth simulator). One unsigned operand
         # makes the Verilog sum unsigned too.
         cmd_u = self.cmd_next.as_unsigned()
-        # Everything that does not depend on the compare is decided beside the carry chains,
-        # once per side: the step (or reversal) a pending step toward + (``*_p``) or toward -
-        # (``*_n``) would make. After the chains only a 2:1 choice by ``back`` and the AND with
-        # ``due`` remain.
+        # Everything that does not depend on the compare is decided once per side, in parallel
+        # with it: the step (or reversal) a pending step toward + (``*_p``) or toward -
+        # (``*_n``) would make. The compare's registers (``due``, ``back``) then only make a
+        # 2:1 choice by ``back`` and an AND with ``due``.
         ready = Signal()  # no pulse high, step space and setup over, not blocked
         rise_p, rise_n, turn_p, turn_n = Signal(), Signal(), Signal(), Signal()
         wait_p, wait_n = Signal(), Signal()
