@@ -150,7 +150,8 @@ def test_reversal_to_reversal_hand_values() -> None:
 
 def _ruckig_min_free(d: float, v: float, a: float, j: float, rest0: bool, rest1: bool) -> float:
     """Ruckig's time-optimal duration minimised over the free end accelerations: a 41 x 41
-    grid, then Nelder-Mead from its best point."""
+    grid, then Nelder-Mead from its 8 best points (from the best one alone it can stall in a
+    valley: d=0.5, v=171, a=20, j=1.109375 stopped 0.3 % above the minimum)."""
     from scipy.optimize import minimize
 
     cap = min(a, float(np.sqrt(2 * j * v)))  # larger |a| at v = 0 cannot be entered
@@ -162,10 +163,13 @@ def _ruckig_min_free(d: float, v: float, a: float, j: float, rest0: bool, rest1:
 
     g0 = [0.0] if rest0 else np.linspace(-cap, cap, 41)
     g1 = [0.0] if rest1 else np.linspace(-cap, cap, 41)
-    best, x0, x1 = min((time_for(np.array([x, y])), x, y) for x in g0 for y in g1)
-    res = minimize(time_for, [x0, x1], method="Nelder-Mead",
-                   options={"xatol": 1e-9 * cap, "fatol": 1e-12})
-    return min(best, float(res.fun))
+    grid = sorted((time_for(np.array([x, y])), x, y) for x in g0 for y in g1)
+    best = grid[0][0]
+    for _, x0, x1 in grid[:8]:
+        res = minimize(time_for, [x0, x1], method="Nelder-Mead",
+                       options={"xatol": 1e-9 * cap, "fatol": 1e-12})
+        best = min(best, float(res.fun))
+    return best
 
 
 @settings(max_examples=30, deadline=None)
