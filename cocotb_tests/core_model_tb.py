@@ -176,8 +176,9 @@ def replay(session: Session, end_cycle: int) -> tuple[CoreModel, list[str]]:
 
 @cocotb.test(timeout_time=1, timeout_unit="ms")  # 30 us when it works; a lost handshake hangs
 async def bus_timing(dut: Any) -> None:
-    """The transaction timing ``sim.model.bus.ModelBus`` assumes: back-to-back transactions 3
-    cycles apart with the strobe 1 cycle after the call's edge; after a timer, on that edge."""
+    """The transaction timing ``sim.model.bus.ModelBus`` assumes: back-to-back transactions 4
+    cycles apart with the strobe 2 cycles after the call's edge; after a timer, 1 cycle after
+    that edge (the handshake is on it; the slave registers the beat)."""
     tb = TB(dut)
     await tb.reset()
     calls = []
@@ -194,7 +195,7 @@ async def bus_timing(dut: Any) -> None:
     await tb.bus.read(0x30)
     tb.stamp()
     strobes = [t.cycle for t in tb.session.txs]
-    want = [c + 1 for c in calls[:-2]] + [calls[-2], calls[-1] + 1]
+    want = [c + 2 for c in calls[:-2]] + [calls[-2] + 1, calls[-1] + 2]
     assert strobes == want, f"strobe cycles {strobes}, ModelBus assumes {want} (calls {calls})"
 
 

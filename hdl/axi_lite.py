@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from amaranth.hdl import Module, Mux, Signal
+from amaranth.hdl import Cat, Module, Mux, Signal, Value
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -49,14 +49,22 @@ def forward_axil(m: Module, outer: wiring.Component, inner: wiring.Component) ->
 class AXI4LiteSlave(wiring.Component):
     """AXI4-Lite slave in front of a CSR bus.
 
-    Byte addresses; the low two address bits are ignored (word access). AW and W are accepted
-    independently, in any order, each into a one-entry holding register; the write is issued on
-    the CSR bus once both are present and the B channel is free. One transaction outstanding
-    per direction (a read and a write may be in flight together; they share the CSR bus and
-    alternate when both are ready in the same cycle). Back-to-back at full rate: with ready
-    masters, one read per clock (R one cycle after the AR handshake) and one write per clock
-    (B one cycle after the later of AW / W), since ``arready`` / ``awready`` / ``wready`` stay
-    high while the response is taken in the same cycle.
+    Byte addresses; the low two address bits are ignored (word access). Every input channel
+    (AW, W, AR) lands in a two-entry skid buffer, and every output comes from a flip-flop
+    (``awready`` / ``wready`` / ``arready`` are "skid entry free", B and R are registers): no
+    combinational path from an input to an output (AXI's rule for interfaces), and the CSR
+    bus is driven from registers, so the handshake logic and the bank's address decoding
+    never share a clock cycle. AW and W are accepted independently, in any order; a write is
+    issued on the CSR bus once both are held and its two-entry B queue has room (so
+    ``bready`` does not reach the write strobe); a read once it is held and the R channel is
+    free or being freed. One access per cycle on the CSR bus: a read and a write ready
+    together alternate.
+
+    Timing: a beat handshaken in cycle ``h`` is held from ``h + 1``; the CSR strobe comes in
+    ``h + 1`` at the earliest (for a write, ``h`` = the later of the AW / W handshakes) and the
+    response (B or R) is valid one cycle after the strobe. Back to back at full rate: with
+    ready masters, one read and one write per clock in steady state (the readies stay high
+    while the head entry leaves in the same cycle).
 
     WSTRB is honoured: a partial write changes only the enabled bytes of the register (the bank
     enables only those bytes' flip-flops); a strobe register fires on any enabled byte, with 0
@@ -88,67 +96,102 @@ class AXI4LiteSlave(wiring.Component):
         p = {name[len(PREFIX):]: getattr(self, name) for name in self.signature.members
              if name.startswith(PREFIX)}
         csr = self.csr
+        take_w, take_r = Signal(), Signal()
+        aw_ready, aw_v, aw_addr = _skid(m, "aw", p["awvalid"], p["awaddr"], take_w)
+        w_ready, w_v, w_beat = _skid(m, "w", p["wvalid"], Cat(p["wdata"], p["wstrb"]), take_w)
+        ar_ready, ar_v, ar_addr = _skid(m, "ar", p["arvalid"], p["araddr"], take_r)
 
-        aw_held = Signal()
-        aw_addr = Signal(self.addr_width)
-        w_held = Signal()
-        w_data = Signal(32)
-        w_strb = Signal(4)
         prefer_read = Signal()  # alternate when a read and a write are ready together
-
-        have_aw = Signal()
-        have_w = Signal()
-        want_w = Signal()
-        want_r = Signal()
-        grant_w = Signal()
-        grant_r = Signal()
-        waddr = Signal(self.addr_width)
+        want_w, want_r = Signal(), Signal()
+        b_full, b_resp = _response_queue(m, "b", take_w, p["bvalid"], p["bready"], csr.w_err)
         m.d.comb += [
-            have_aw.eq(aw_held | p["awvalid"]),
-            have_w.eq(w_held | p["wvalid"]),
-            waddr.eq(Mux(aw_held, aw_addr, p["awaddr"])),
-            want_w.eq(have_aw & have_w & (~p["bvalid"] | p["bready"])),
-            want_r.eq(p["arvalid"] & (~p["rvalid"] | p["rready"])),
-            grant_r.eq(want_r & (~want_w | prefer_read)),
-            grant_w.eq(want_w & ~grant_r),
-            # Ready when there is room; arready does not wait for arvalid to lose arbitration.
-            p["awready"].eq(~aw_held),
-            p["wready"].eq(~w_held),
-            p["arready"].eq((~p["rvalid"] | p["rready"]) & (~want_w | prefer_read)),
-            # CSR bus: one access per cycle.
-            # each direction's own address: the bank decodes both while this arbitrates
-            csr.addr.eq(p["araddr"][2:]),
-            csr.w_addr.eq(waddr[2:]),
-            csr.r_stb.eq(grant_r),
-            csr.w_stb.eq(grant_w),
-            csr.w_data.eq(Mux(w_held, w_data, p["wdata"])),
-            csr.w_mask.eq(Mux(w_held, w_strb, p["wstrb"])),
-            # Responses: the bank holds r_data / r_err / w_err until its next strobe.
+            # a write waits for room in the B queue (its second entry free), not for bready
+            want_w.eq(aw_v & w_v & ~b_full),
+            # a read waits for the R channel: the bank holds the read data (and the read-back
+            # RAM its output) until the next read strobe, and a copy of them would put the
+            # RAM's clock-to-output in front of a register
+            want_r.eq(ar_v & (~p["rvalid"] | p["rready"])),
+            take_r.eq(want_r & (~want_w | prefer_read)),
+            take_w.eq(want_w & ~take_r),
+            p["awready"].eq(aw_ready), p["wready"].eq(w_ready), p["arready"].eq(ar_ready),
+            # CSR bus, one access per cycle, every address and data from a register; each
+            # direction's own address: the bank decodes both while this arbitrates
+            csr.addr.eq(ar_addr[2:]),
+            csr.w_addr.eq(aw_addr[2:]),
+            csr.r_stb.eq(take_r),
+            csr.w_stb.eq(take_w),
+            csr.w_data.eq(w_beat[:32]),
+            csr.w_mask.eq(w_beat[32:]),
             p["rdata"].eq(csr.r_data),
             p["rresp"].eq(Mux(csr.r_err, SLVERR, OKAY)),
-            p["bresp"].eq(Mux(csr.w_err, SLVERR, OKAY)),
+            p["bresp"].eq(Mux(b_resp, SLVERR, OKAY)),
         ]
-
-        with m.If(grant_r):
+        with m.If(take_r):
             m.d.sync += prefer_read.eq(0)
-        with m.Elif(grant_w):
+        with m.Elif(take_w):
             m.d.sync += prefer_read.eq(1)
 
-        # Hold an address or data beat that arrives while the write cannot issue yet.
-        with m.If(grant_w):
-            m.d.sync += [aw_held.eq(0), w_held.eq(0)]
-        with m.Else():
-            with m.If(p["awvalid"] & ~aw_held):
-                m.d.sync += [aw_held.eq(1), aw_addr.eq(p["awaddr"])]
-            with m.If(p["wvalid"] & ~w_held):
-                m.d.sync += [w_held.eq(1), w_data.eq(p["wdata"]), w_strb.eq(p["wstrb"])]
-
-        with m.If(grant_w):
-            m.d.sync += p["bvalid"].eq(1)
-        with m.Elif(p["bready"]):
-            m.d.sync += p["bvalid"].eq(0)
-        with m.If(grant_r):
+        with m.If(take_r):
             m.d.sync += p["rvalid"].eq(1)
         with m.Elif(p["rready"]):
             m.d.sync += p["rvalid"].eq(0)
         return m
+
+
+def _response_queue(m: Module, name: str, issue: Value, valid: Signal, ready: Value,
+                    result: Value):
+    """A two-entry queue of B responses: ``(full, head)``; drives ``valid``.
+
+    A strobe (``issue``) in cycle c reserves an entry at the end of c: the head if it is free
+    or being taken, else the second. The bank holds the access' ``result`` from c + 1 until
+    its next strobe, so an entry reads it live in the cycle after its issue ("fresh") and keeps
+    a copy from then on. ``full`` (the second entry taken) is the only thing the issue waits
+    for: a flip-flop, so the master's ``ready`` never reaches the CSR strobe, and with a ready
+    master the second entry stays free (one response per cycle).
+    """
+    w = len(result)
+    head, head_fresh = Signal(w, name=f"{name}_head"), Signal(name=f"{name}_head_fresh")
+    second, second_v = Signal(w, name=f"{name}_second"), Signal(name=f"{name}_second_valid")
+    second_fresh = Signal(name=f"{name}_second_fresh")
+    now_head, now_second = Signal(w), Signal(w)  # each entry's response this cycle
+    m.d.comb += [now_head.eq(Mux(head_fresh, result, head)),
+                 now_second.eq(Mux(second_fresh, result, second))]
+    m.d.sync += [head.eq(now_head), second.eq(now_second), head_fresh.eq(0),
+                 second_fresh.eq(0)]
+    leave = valid & ready
+    with m.If(issue):  # the second entry is free here (full blocks the issue)
+        with m.If(~valid | ready):
+            m.d.sync += [valid.eq(1), head_fresh.eq(1)]
+        with m.Else():
+            m.d.sync += [second_v.eq(1), second_fresh.eq(1)]
+    with m.Elif(leave):
+        with m.If(second_v):
+            m.d.sync += [head.eq(now_second), second_v.eq(0)]
+        with m.Else():
+            m.d.sync += valid.eq(0)
+    return second_v, now_head
+
+
+def _skid(m: Module, name: str, valid: Value, data: Value, take: Value):
+    """A two-entry skid buffer on one input channel: ``(ready, head_valid, head)``.
+
+    ``ready`` is "the skid entry is free" (a flip-flop); a beat arriving while the head is
+    held and not taken waits in the skid entry, so ``ready`` can stay high while the head
+    leaves in the same cycle (full rate) without depending on ``take``.
+    """
+    head = Signal(len(data), name=f"{name}_head")
+    head_v = Signal(name=f"{name}_head_valid")
+    skid = Signal(len(data), name=f"{name}_skid")
+    skid_v = Signal(name=f"{name}_skid_valid")
+    accept = Signal(name=f"{name}_accept")
+    m.d.comb += accept.eq(valid & ~skid_v)
+    with m.If(head_v & ~take):
+        with m.If(accept):
+            m.d.sync += [skid.eq(data), skid_v.eq(1)]
+    with m.Elif(skid_v):
+        m.d.sync += [head.eq(skid), head_v.eq(1), skid_v.eq(0)]
+    with m.Elif(accept):
+        m.d.sync += [head.eq(data), head_v.eq(1)]
+    with m.Else():
+        m.d.sync += head_v.eq(0)
+    return ~skid_v, head_v, head

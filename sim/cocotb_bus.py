@@ -30,7 +30,7 @@ class CocotbAxiLiteBus:
     """
 
     def __init__(self, dut: Any, clock: Any, reset: Any, prefix: str = "s_axil") -> None:
-        self.master = AxiLiteMaster(AxiLiteBus.from_prefix(dut, prefix), clock, reset)
+        self.master = AxiLiteMaster(_sampled_bus(dut, prefix), clock, reset)
         # cocotbext-axi logs every transaction at INFO: thousands of lines per second of motion.
         for channel in (self.master.write_if, self.master.read_if):
             channel.log.setLevel(logging.WARNING)
@@ -56,3 +56,28 @@ class CocotbAxiLiteBus:
         # Simulated time: one trigger for the whole wait, never a callback per clock.
         if seconds > 0:
             await Timer(round(seconds * 1e9), unit="ns")
+
+
+def _sampled_bus(dut: Any, prefix: str) -> AxiLiteBus:
+    """The slave's ports, its outputs replaced by their pre-edge copies where the design has them.
+
+    cocotbext-axi samples ready / valid / data at ``RisingEdge(clock)``; see
+    :func:`sim.runner.clocked_wrapper` for why, with a Verilog clock, the outputs must be read
+    from the wrapper's ``sampled_*`` copies.
+    """
+    bus = AxiLiteBus.from_prefix(dut, prefix)
+    channels = (bus.write.aw, bus.write.w, bus.write.b, bus.read.ar, bus.read.r)
+    for channel in channels:
+        for attr in list(channel._signals):
+            if attr not in _SLAVE_OUTPUTS:
+                continue
+            copy = getattr(dut, f"sampled_{prefix}_{attr}", None)
+            if copy is not None:
+                setattr(channel, attr, copy)
+                channel._signals[attr] = copy
+    return bus
+
+
+# what the slave drives; the master drives the rest
+_SLAVE_OUTPUTS = frozenset({"awready", "wready", "bvalid", "bresp", "arready", "rvalid",
+                            "rdata", "rresp"})

@@ -88,13 +88,23 @@ _PORT = re.compile(r"^\s*(input|output)\s+(?:(?:wire|reg|signed)\s+)*(\[[^\]]+\]
                    re.MULTILINE)
 
 
-def clocked_wrapper(verilog_text: str, module: str, period_ns: int, clock: str = "clk") -> str:
+def clocked_wrapper(verilog_text: str, module: str, period_ns: int, clock: str = "clk",
+                    sampled: str = "s_axil_") -> str:
     """A wrapper module ``<module>_tb`` that makes its own clock in Verilog.
 
     A clock driven from Python costs two simulator callbacks a cycle; one made with ``always
     #(period/2)`` costs none, so long runs are several times faster. The wrapper passes every
     other port through under the same name, so a testbench reads and writes them as usual (and
     awaits edges of ``clk``, which is now a signal of the wrapper).
+
+    Every output whose name starts with ``sampled`` (the AXI4-Lite slave's) also gets a copy
+    ``sampled_<name>`` taken at each falling edge: at a rising edge it holds the value from
+    before the edge. A testbench that samples a handshake at ``RisingEdge(clk)`` must read
+    those: Verilator with a Verilog clock runs the edge's flip-flop updates before cocotb's
+    callback, so the output itself already shows the next cycle's value (a registered
+    ``ready`` would be read one cycle late). Icarus calls back before the updates; there the
+    copy and the output agree at the edge. :class:`sim.cocotb_bus.CocotbAxiLiteBus` reads the
+    copies when they exist.
     """
     head = verilog_text[verilog_text.index(f"module {module}(") :]
     head = head[: head.index("endmodule")]
@@ -109,6 +119,9 @@ def clocked_wrapper(verilog_text: str, module: str, period_ns: int, clock: str =
         kind = "reg" if direction == "input" else "wire"
         decl.append(f"  {kind} {width + ' ' if width else ''}{pname};")
         conn.append(f"    .{pname}({pname})")
+        if direction == "output" and pname.startswith(sampled):
+            decl.append(f"  reg {width + ' ' if width else ''}sampled_{pname} = 0;")
+            decl.append(f"  always @(negedge {clock}) sampled_{pname} <= {pname};")
     conn.append(f"    .{clock}({clock})")
     return "\n".join([
         "`timescale 1ns/1ps",

@@ -59,9 +59,10 @@ async def vel_samples(drv: MotionDriver, bus: ModelBus, axis: int, n: int, dt_s:
     for _ in range(n):
         await bus.sleep(dt_s)
         c = bus.cycle
-        target = c + (period // 2 - c) % period
-        # after a sleep that ends on an edge, the strobe falls in the cycle the host is in
-        await bus.sleep((target - c) / CLK_HZ)
+        # after a sleep that ends on an edge, the handshake falls in the cycle the host is in
+        # and the strobe in the next (the AXI slave registers the beat)
+        target = c + 1 + (period // 2 - c - 1) % period
+        await bus.sleep((target - 1 - c) / CLK_HZ)
         raw = await drv.read_wide(f"AXIS{axis}_VEL")
         _, cycle, *_ = bus.log[-2]  # the LO read (it latches HI): its strobe cycle
         t.append((cycle // 2**TICK_LOG2) / TICK_HZ)

@@ -295,8 +295,9 @@ def test_irq_output_follows_enabled_sources() -> None:
     irq = bus.core.irq_changes
     assert out["status"]["fifo_low"] == 1, out["status"]
     assert out["event"] == {"event": 1} and out["after"]["material"] == 0, out
-    # The IRQ_ENABLE write's strobe is the cycle after the call began; effect one later.
-    assert irq[1] == (out["c_en"] + 2, 1), irq
+    # The IRQ_ENABLE write's strobe is 2 cycles after the call began (handshake, then the
+    # slave's beat register); effect one later.
+    assert irq[1] == (out["c_en"] + 3, 1), irq
     assert [v for _, v in irq] == [0, 1, 0, 1, 0], irq
     # The clear call returned 2 cycles after its strobe; the bank's clear pulse acts one cycle
     # after the strobe and the event register drops one cycle later: the cycle of the return.

@@ -10,13 +10,15 @@ Timing of one ``AxiLiteMaster`` transaction (measured under Icarus by
 rising edge that ends cycle 0 (cycle ``c`` spans ``[(c - 1) P, c P)``, ``P`` the period):
 
 - the master drives the request after the next rising edge it sees: right after an edge (a
-  transaction just returned) that is the following edge, so the CSR strobe is in cycle
-  ``t / P + 2``; at an edge reached by a timer (``sleep``) it is that very edge, strobe in
-  cycle ``t / P + 1``; mid-cycle, strobe in ``floor(t / P) + 2``;
+  transaction just returned) that is the following edge, so the handshake is in cycle
+  ``t / P + 2``; at an edge reached by a timer (``sleep``) it is that very edge, handshake in
+  cycle ``t / P + 1``; mid-cycle, handshake in ``floor(t / P) + 2``;
+- the slave registers the beat (``hdl/axi_lite.py``): the CSR strobe is one cycle after the
+  handshake;
 - B / R arrive one cycle after the strobe and the call returns on the next edge: two cycles
   after the strobe cycle began, i.e. at ``t = (strobe + 1) P``.
 
-So back-to-back transactions are 3 cycles apart, a transaction after a ``sleep`` starts 1 cycle
+So back-to-back transactions are 4 cycles apart, a transaction after a ``sleep`` starts 1 cycle
 sooner. Imports neither amaranth nor cocotb.
 """
 
@@ -28,6 +30,8 @@ from .core import PINS, CoreModel
 from .regbank import SLVERR
 
 __all__ = ["ModelBus"]
+
+_BEAT_REGISTER = 1  # cycles from the AXI handshake to the CSR strobe in the slave
 
 
 class ModelBus:
@@ -72,8 +76,8 @@ class ModelBus:
     def _strobe_cycle(self) -> int:
         q, r = divmod(self.t_ns, self.period_ns)
         if r == 0 and not self._after_edge:
-            return q + 1
-        return q + 2
+            return q + 1 + _BEAT_REGISTER
+        return q + 2 + _BEAT_REGISTER
 
     def _apply_pins(self, upto: int) -> None:
         """Hand every scheduled pin change at a cycle <= ``upto`` to the model."""

@@ -15,10 +15,12 @@ The block models are composed exactly as ``hdl/top.py`` wires the blocks:
 - :mod:`sim.model.inputs` (synchroniser, polarity, debounce) for the pins, and the watchdog
   rule of :mod:`sim.model.watchdog` (kept incrementally: :mod:`sim.model.watchdog_live`).
 
-Relation to AXI4-Lite (``hdl/axi_lite.py``): ``r_stb`` is the AR handshake cycle (R valid one
-cycle later), ``w_stb`` the cycle of the later of the AW / W handshakes (B valid one cycle
-later). Cycles are numbered as everywhere in ``sim.model``: cycle 0 is the first clock period
-after reset; an output "at cycle c" is its value during cycle c.
+Relation to AXI4-Lite (``hdl/axi_lite.py``): the slave registers every beat, so ``r_stb`` is
+the cycle after the AR handshake at the earliest and ``w_stb`` the cycle after the later of the
+AW / W handshakes at the earliest; either way the response (R or B) is valid one cycle after
+the strobe, which is how a testbench recovers the strobe cycle. Cycles are numbered as
+everywhere in ``sim.model``: cycle 0 is the first clock period after reset; an output "at
+cycle c" is its value during cycle c.
 
 Event driven: the loop visits a cycle only where an input arrives, a block model's registers
 change (datapath control events, interlocks settling, conditioned input and watchdog changes),
