@@ -341,14 +341,25 @@ class MotionDatapath(wiring.Component):
             with m.If(rp.out_valid & (rp.out_axis == i)):
                 m.d.comb += ip[i].set_vel.eq(1)
                 m.d.sync += [ra[i].eq(rp.a_next), rb[i].eq(rp.brake_next), r_on[i].eq(1)]
-        zero_so_far = Signal()
+        # zero_so_far: this result and every earlier one of its sequence are 0; stop_done: the
+        # last axis' stop result ends the sequence with every axis at 0. Both are registers,
+        # decided from the pipeline's next-cycle tags (the stop's end flushes the FIFO, a
+        # wide fan-out that must not hang off the velocity's zero test).
+        zero_so_far = Signal(init=1)  # vel_next_zero is 1 out of reset, out_axis 0
+        stop_done = Signal()
         last_axis = Signal()
+        seq_zero_next = Signal()
+        zero_next = Signal()
         m.d.comb += [
-            zero_so_far.eq(Mux(rp.out_axis == 0, 1, seq_zero) & rp.vel_next_zero),
             last_axis.eq(rp.out_valid & (rp.out_axis == n - 1)),
+            seq_zero_next.eq(Mux(rp.out_valid, zero_so_far, seq_zero)),
+            zero_next.eq(Mux(rp.next_axis == 0, 1, seq_zero_next) & rp.next_zero),
         ]
-        with m.If(rp.out_valid):
-            m.d.sync += seq_zero.eq(zero_so_far)
+        m.d.sync += [
+            seq_zero.eq(seq_zero_next),
+            zero_so_far.eq(zero_next),
+            stop_done.eq(rp.next_valid & (rp.next_axis == n - 1) & rp.next_stop & zero_next),
+        ]
 
         # The wide loads and advances (FIFO take, every interpolator's acc / vel / d2 / d3)
         # come from decisions registered a cycle ahead: a tick is known one cycle early, and
@@ -396,9 +407,7 @@ class MotionDatapath(wiring.Component):
         # The FIFO flush, written once outside the state machine (which takes the same three
         # decisions for its state): a kill / abort, a stop while Armed, the end of a stop. Not
         # gated by blk inside, so the interlocks' kill meets it in one OR.
-        stop_done = Signal()
         m.d.comb += [
-            stop_done.eq(last_axis & rp.out_stop & zero_so_far),
             fifo.flush.eq(blk | ((state == State.ARMED) & stop_any)
                           | ((state == State.STOP) & stop_done)),
         ]

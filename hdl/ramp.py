@@ -187,6 +187,10 @@ class RampPipeline(wiring.Component):
         As :class:`AxisRamp`.
     vel_next_zero : Out(1)
         ``vel_next == 0``, from its own stage-6 flip-flop (no compare after the outputs).
+    next_valid, next_stop, next_axis, next_zero : Out
+        What ``out_valid``, ``out_stop``, ``out_axis`` and ``vel_next_zero`` will be in the
+        next cycle (the inputs of their flip-flops, ``flush`` applied), for a consumer that
+        registers a decision on the next result a cycle ahead.
     """
 
     def __init__(self) -> None:
@@ -200,6 +204,8 @@ class RampPipeline(wiring.Component):
             "vel_next": Out(signed(VEL_ACC.width)),
             "a_next": Out(signed(RAMP_W)), "brake_next": Out(unsigned(RAMP_W)),
             "vel_next_zero": Out(1),
+            "next_valid": Out(1), "next_stop": Out(1), "next_axis": Out(4),
+            "next_zero": Out(1),
         })
 
     def elaborate(self, platform) -> Module:
@@ -412,5 +418,7 @@ class RampPipeline(wiring.Component):
             self.out_axis.eq(axis[-1]),
             self.vel_next.eq(vel6), self.vel_next_zero.eq(vz6),
             self.a_next.eq(an6), self.brake_next.eq(bn6),
+            self.next_valid.eq(ok[-2] & ~self.flush), self.next_stop.eq(stop[-2]),
+            self.next_axis.eq(axis[-2]), self.next_zero.eq(s[1:] == 0),
         ]
         return m
