@@ -54,8 +54,8 @@ class AxilBankTop(wiring.Component):
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        m.submodules.axi = axi = AXI4LiteSlave(ADDR_WIDTH)
-        m.submodules.bank = bank = CSRBank(REGMAP, ADDR_WIDTH - 2)
+        m.submodules.bank = bank = CSRBank(REGMAP, ADDR_WIDTH - 2, predecoded_writes=True)
+        m.submodules.axi = axi = AXI4LiteSlave(ADDR_WIDTH, bank)
         wiring.connect(m, axi.csr, bank.bus)
         forward_axil(m, self, axi)
 

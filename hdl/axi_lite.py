@@ -6,7 +6,7 @@ from amaranth.hdl import Cat, Module, Mux, Signal, Value
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
-from hdl.csr import CSRSignature
+from hdl.csr import CSRBank, CSRSignature
 
 __all__ = ["OKAY", "SLVERR", "AXI4LiteSlave", "axil_members", "forward_axil"]
 
@@ -78,18 +78,27 @@ class AXI4LiteSlave(wiring.Component):
     ----------
     addr_width : int
         Byte-address width of AW/AR, 3..32; the CSR bus gets ``addr_width - 2`` word bits.
+    bank : CSRBank or None
+        A bank built with ``predecoded_writes``: each write address is decoded
+        (``bank.address_lines``) as it enters the AW buffer and the lines travel with it to
+        ``csr.w_sel``, so the decode sits between the AXI input and a register, not between the
+        buffer and the bank's write enables.
 
     Members
     -------
     s_axil_* : AXI4-Lite slave ports (see :func:`axil_members`)
-    csr : Out(CSRSignature(addr_width - 2))
+    csr : Out(CSRSignature(addr_width - 2, w_sel_width))
         To :class:`hdl.csr.CSRBank`'s ``bus``.
     """
 
-    def __init__(self, addr_width: int = 12) -> None:
+    def __init__(self, addr_width: int = 12, bank: CSRBank | None = None) -> None:
         members = axil_members(addr_width)
+        if bank is not None and not (isinstance(bank, CSRBank) and bank.predecoded_writes):
+            raise TypeError(f"Bank must be a CSRBank with predecoded_writes, not {bank!r}")
         self.addr_width = addr_width
-        super().__init__({**members, "csr": Out(CSRSignature(addr_width - 2))})
+        self.bank = bank
+        lines = bank.address_lines_width if bank is not None else 0
+        super().__init__({**members, "csr": Out(CSRSignature(addr_width - 2, lines))})
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
@@ -97,7 +106,13 @@ class AXI4LiteSlave(wiring.Component):
              if name.startswith(PREFIX)}
         csr = self.csr
         take_w, take_r = Signal(), Signal()
-        aw_ready, aw_v, aw_addr = _skid(m, "aw", p["awvalid"], p["awaddr"], take_w)
+        aw_in = p["awaddr"]
+        if self.bank is not None:  # the address and its decoded lines travel together
+            aw_in = Cat(aw_in, self.bank.address_lines(aw_in[2:]))
+        aw_ready, aw_v, aw_beat = _skid(m, "aw", p["awvalid"], aw_in, take_w)
+        aw_addr = aw_beat[:self.addr_width]
+        if self.bank is not None:
+            m.d.comb += csr.w_sel.eq(aw_beat[self.addr_width:])
         w_ready, w_v, w_beat = _skid(m, "w", p["wvalid"], Cat(p["wdata"], p["wstrb"]), take_w)
         ar_ready, ar_v, ar_addr = _skid(m, "ar", p["arvalid"], p["araddr"], take_r)
 

@@ -47,17 +47,27 @@ class CSRSignature(wiring.Signature):
         Byte enables (AXI WSTRB): only enabled bytes are written; 0 writes nothing.
     w_err : In(1)
         The write address is unmapped or its register has no writable field; nothing changed.
+    w_sel : Out(w_sel_width), only with ``w_sel_width > 0``
+        ``w_addr`` already decoded (:meth:`CSRBank.address_lines` of it), sampled with
+        ``w_stb``: the initiator decodes each address as it arrives and keeps the lines with
+        it, so the bank's write enables are one AND of registered lines and the strobe.
     """
 
-    def __init__(self, addr_width: int) -> None:
+    def __init__(self, addr_width: int, w_sel_width: int = 0) -> None:
         if not isinstance(addr_width, int) or addr_width <= 0:
             raise TypeError(f"Address width must be a positive integer, not {addr_width!r}")
+        if not isinstance(w_sel_width, int) or w_sel_width < 0:
+            raise TypeError(f"w_sel width must be a non-negative integer, not {w_sel_width!r}")
         self.addr_width = addr_width
-        super().__init__({
+        self.w_sel_width = w_sel_width
+        members = {
             "addr": Out(addr_width), "w_addr": Out(addr_width),
             "r_stb": Out(1), "r_data": In(32), "r_err": In(1),
             "w_stb": Out(1), "w_data": Out(32), "w_mask": Out(4), "w_err": In(1),
-        })
+        }
+        if w_sel_width:
+            members["w_sel"] = Out(w_sel_width)
+        super().__init__(members)
 
 
 def min_addr_width(regmap: RegisterMap) -> int:
@@ -136,6 +146,10 @@ class CSRBank(wiring.Component):
         the map are unmapped (error). An AXI slave with byte-address width ``n`` needs ``n - 2``.
     external_w1c : iterable of str
         Names of ``W1C`` registers whose flags live in the fabric (see below).
+    predecoded_writes : bool
+        Take the write address decoded by the initiator as well (``bus.w_sel``, see
+        :meth:`address_lines`) and build the write enables from those lines instead of decoding
+        ``w_addr`` here (the AXI slave decodes each address as it lands in its buffer).
     readback_ram : bool
         Read the registers made of whole-byte ``RW`` fields back from a block-RAM copy, and
         keep the read-only pairs' shadows there, instead of a read multiplexer and 32 flip-flops
@@ -177,6 +191,7 @@ class CSRBank(wiring.Component):
         addr_width: int | None = None,
         external_w1c: Iterable[str] = (),
         readback_ram: bool = True,
+        predecoded_writes: bool = False,
     ) -> None:
         if not isinstance(regmap, RegisterMap):
             raise TypeError(f"Register map must be a RegisterMap, not {regmap!r}")
@@ -197,8 +212,38 @@ class CSRBank(wiring.Component):
         self.regmap = regmap
         self.addr_width = addr_width
         self.external_w1c = external
+        if not isinstance(predecoded_writes, bool):
+            raise TypeError(f"Pre-decoded writes must be a bool, not {predecoded_writes!r}")
         self.readback_ram = readback_ram
-        super().__init__({"bus": In(CSRSignature(addr_width)), **_members(regmap, external)})
+        self.predecoded_writes = predecoded_writes
+        nb = min(_BLOCK_BITS, addr_width)
+        self._nb = nb
+        # (block, offset) of every register: the address decode's two one-hot halves
+        self._where = {reg.name: divmod(reg.offset // 4, 1 << nb) for reg in regmap}
+        self._blocks = sorted({b for b, _ in self._where.values()})
+        self._offsets = sorted({o for _, o in self._where.values()})
+        sel_w = len(self._blocks) + len(self._offsets) if predecoded_writes else 0
+        super().__init__({"bus": In(CSRSignature(addr_width, sel_w)),
+                          **_members(regmap, external)})
+
+    @property
+    def address_lines_width(self) -> int:
+        """Width of :meth:`address_lines` (``bus.w_sel`` with ``predecoded_writes``)."""
+        return len(self._blocks) + len(self._offsets)
+
+    def address_lines(self, addr: Value) -> Value:
+        """The decoded lines of word address ``addr``, as ``bus.w_sel`` carries them: one per
+        address block in use (the global block, each axis), then one per offset in use."""
+        offset, block = addr[:self._nb], addr[self._nb:]
+        blk = [block == b if len(block) else Const(1, 1) for b in self._blocks]
+        return Cat(*blk, *(offset == o for o in self._offsets))
+
+    def encode_address_lines(self, word_addr: int) -> int:
+        """:meth:`address_lines` of a constant address, as an integer (for testbenches)."""
+        block, offset = divmod(word_addr, 1 << self._nb)
+        lines = [int(block == b) for b in self._blocks] + [int(offset == o)
+                                                           for o in self._offsets]
+        return sum(bit << i for i, bit in enumerate(lines))
 
     def port(self, name: str) -> object:
         """The port group of register (or 64-bit pair) ``name``, e.g. ``port("AXIS0_POS")``."""
@@ -228,20 +273,15 @@ class CSRBank(wiring.Component):
         # (the global block, one per axis) and an offset inside it, each decoded once to
         # one-hot; a register's select is then one AND of the two. Reads and writes have their
         # own address and decoder (see CSRSignature).
-        nb = min(_BLOCK_BITS, self.addr_width)
-        where = {reg.name: divmod(reg.offset // 4, 1 << nb) for reg in regs}  # (block, offset)
+        where = self._where  # (block, offset) per register
 
-        def decoder(addr: Value, kind: str) -> tuple[dict[str, Signal],
-                                                     Callable[[Iterable[str]], Value],
-                                                     dict[int, Signal], dict[int, Signal]]:
-            offset, block = addr[:nb], addr[nb:]
-            blk_hot = {b: Signal(name=f"{kind}_block_is_{b}")
-                       for b in sorted({b for b, _ in where.values()})}
-            off_hot = {o: Signal(name=f"{kind}_off_is_{o}")
-                       for o in sorted({o for _, o in where.values()})}
-            m.d.comb += [s.eq(offset == o) for o, s in off_hot.items()]
-            m.d.comb += [s.eq(block == b) if len(block) else s.eq(1)
-                         for b, s in blk_hot.items()]
+        def decoder(lines: Value, kind: str) -> tuple[dict[str, Signal],
+                                                      Callable[[Iterable[str]], Value],
+                                                      dict[int, Signal], dict[int, Signal]]:
+            blk_hot = {b: Signal(name=f"{kind}_block_is_{b}") for b in self._blocks}
+            off_hot = {o: Signal(name=f"{kind}_off_is_{o}") for o in self._offsets}
+            hot = list(blk_hot.values()) + list(off_hot.values())
+            m.d.comb += [h.eq(lines[i]) for i, h in enumerate(hot)]
             sel = {r.name: Signal(name=f"{r.name.lower()}_{kind}_sel") for r in regs}
             for name, (b, o) in where.items():
                 m.d.comb += sel[name].eq(blk_hot[b] & off_hot[o])
@@ -257,8 +297,9 @@ class CSRBank(wiring.Component):
 
             return sel, any_of, blk_hot, off_hot
 
-        sel, any_of, r_blk_hot, r_off_hot = decoder(bus.addr, "r")
-        sel_w, any_w, _, _ = decoder(bus.w_addr, "w")
+        sel, any_of, r_blk_hot, r_off_hot = decoder(self.address_lines(bus.addr), "r")
+        w_lines = bus.w_sel if self.predecoded_writes else self.address_lines(bus.w_addr)
+        sel_w, any_w, _, _ = decoder(w_lines, "w")
 
         mapped, writable = Signal(), Signal()
         m.d.comb += [mapped.eq(any_of(where)),

@@ -92,9 +92,10 @@ class MotionCore(wiring.Component):
     def elaborate(self, platform: object) -> Module:
         m = Module()
         n = self.axes
-        m.submodules.axil = axil = AXI4LiteSlave(AXI_ADDR_WIDTH)
         m.submodules.bank = bank = CSRBank(self.regmap, AXI_ADDR_WIDTH - 2,
-                                           external_w1c=["FAULT", "MATERIAL_EVENT"])
+                                           external_w1c=["FAULT", "MATERIAL_EVENT"],
+                                           predecoded_writes=True)
+        m.submodules.axil = axil = AXI4LiteSlave(AXI_ADDR_WIDTH, bank)
         m.submodules.datapath = dp = self._datapath
         m.submodules.inputs = cond = InputConditioner(n)
         m.submodules.interlocks = ilk = Interlocks(n)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import random
 
 import pytest
-from amaranth.hdl import ClockDomain, Module
+from amaranth.hdl import ClockDomain, Module, Signal
 from amaranth.lib.wiring import In, Out
 from amaranth.sim import Simulator
 
@@ -405,20 +405,24 @@ def test_read_and_write_in_one_cycle_read_the_old_value(readback_ram: bool) -> N
     run(tb, readback_ram=readback_ram)
 
 
-def test_readback_ram_and_read_mux_agree_on_every_port_every_cycle() -> None:
-    # Both builds side by side under the same random bus and fabric inputs (resets included):
-    # every output port must match on every cycle.
-    rng = random.Random(11)
-    a, b = CSRBank(external_w1c=["FAULT"]), CSRBank(external_w1c=["FAULT"], readback_ram=False)
+def _side_by_side(a: CSRBank, b: CSRBank, seed: int, drive_b=None) -> None:
+    """Run two banks under the same random bus and fabric inputs (resets included) for 1500
+    cycles: every output port of ``a`` must match ``b``'s port of the same name on every
+    cycle. Reads and writes go to map addresses (and unmapped ones); both strobes at once
+    only at one address, as CSRSignature requires. ``drive_b(ctx)`` sets ``b``'s extra
+    inputs after the shared ones."""
+    rng = random.Random(seed)
     m = Module()
     m.domains.sync = cd = ClockDomain()
     m.submodules.a, m.submodules.b = a, b
-    ports = [(pa, pb, mem.flow) for (_, mem, pa), (_, _, pb)
-             in zip(a.signature.flatten(a), b.signature.flatten(b), strict=True)]
+    ports_b = {path: pb for path, _, pb in b.signature.flatten(b)}
+    ports = [(pa, ports_b[path], mem.flow) for path, mem, pa in a.signature.flatten(a)]
     words = [r.offset >> 2 for r in REGMAP] + [u >> 2 for u in UNMAPPED]
     addrs = [(a.bus.addr, b.bus.addr), (a.bus.w_addr, b.bus.w_addr)]
+    writes = 0
 
     async def bench(ctx) -> None:
+        nonlocal writes
         diffs = []
         for cycle in range(1500):
             for pa, pb, flow in ports:
@@ -426,27 +430,71 @@ def test_readback_ram_and_read_mux_agree_on_every_port_every_cycle() -> None:
                     v = rng.getrandbits(len(pa)) if rng.random() < 0.3 else ctx.get(pa)
                     ctx.set(pa, v)
                     ctx.set(pb, v)
-            # reads and writes at map addresses (and unmapped); both strobes at once only at
-            # one address, as CSRSignature requires
             both = ctx.get(a.bus.r_stb) and ctx.get(a.bus.w_stb)
             addr = rng.choice(words)
             for addr_a, addr_b in addrs:
                 ctx.set(addr_a, addr)
                 ctx.set(addr_b, addr)
                 addr = addr if both else rng.choice(words)
+            if drive_b is not None:
+                drive_b(ctx)
+            writes += ctx.get(a.bus.w_stb)
             ctx.set(cd.rst, rng.random() < 0.01)
             await ctx.tick()
             for pa, pb, flow in ports:
                 if flow is Out and ctx.get(pa) != ctx.get(pb):
                     diffs.append((cycle, pa.name, ctx.get(pa), ctx.get(pb)))
-        assert not diffs, f"{len(diffs)} differences (cycle, port, ram, mux), first {diffs[:5]}"
+        assert not diffs, f"{len(diffs)} differences (cycle, port, a, b), first {diffs[:5]}"
 
     sim = Simulator(m)
     sim.add_clock(1e-8)
     sim.add_testbench(bench)
     sim.run()
+    assert writes > 500, f"only {writes} writes"
+
+
+def test_readback_ram_and_read_mux_agree_on_every_port_every_cycle() -> None:
+    _side_by_side(CSRBank(external_w1c=["FAULT"]),
+                  CSRBank(external_w1c=["FAULT"], readback_ram=False), seed=11)
 
 
 def test_readback_ram_argument_is_validated() -> None:
     with pytest.raises(TypeError, match="Read-back RAM must be a bool, not 1"):
         CSRBank(readback_ram=1)  # type: ignore[arg-type]
+
+
+def test_predecoded_writes_match_the_bank_decoding_itself() -> None:
+    # A bank fed the initiator's decoded lines (as the AXI slave makes them) against one that
+    # decodes w_addr itself; w_sel always carries the lines of this cycle's w_addr.
+    a = CSRBank(external_w1c=["FAULT"])
+    c = CSRBank(external_w1c=["FAULT"], predecoded_writes=True)
+    extra = ({path for path, _, _ in c.signature.flatten(c)}
+             - {path for path, _, _ in a.signature.flatten(a)})
+    assert extra == {("bus", "w_sel")}, extra
+
+    def drive(ctx) -> None:
+        ctx.set(c.bus.w_sel, c.encode_address_lines(ctx.get(c.bus.w_addr)))
+
+    _side_by_side(a, c, seed=12, drive_b=drive)
+
+
+def test_address_lines_encode_like_the_hardware_decoder() -> None:
+    bank = CSRBank(predecoded_writes=True)
+    m = Module()
+    addr = Signal(bank.addr_width)
+    lines = Signal(bank.address_lines_width)
+    m.d.comb += lines.eq(bank.address_lines(addr))
+    seen = []
+
+    async def bench(ctx) -> None:
+        for word in range(1 << bank.addr_width):
+            ctx.set(addr, word)
+            seen.append((ctx.get(lines), bank.encode_address_lines(word)))
+
+    sim = Simulator(m)
+    sim.add_testbench(bench)
+    sim.run()
+    assert all(hw == sw for hw, sw in seen) and len(seen) == 1 << bank.addr_width
+    mapped = {r.offset >> 2 for r in REGMAP}
+    # a mapped word lights exactly one block line and one offset line
+    assert all(bin(sw).count("1") == 2 for word, (_, sw) in enumerate(seen) if word in mapped)
