@@ -179,36 +179,48 @@ class StepGen(wiring.Component):
                                           self.inhibit_pos | rise_p)),
             reset_to.eq(self.block | Mux(back, self.inhibit_neg, self.inhibit_pos)),
         ]
+        # The target's neighbours target + 1 and target - 1 are registers too, kept in lockstep
+        # (a rise makes one of them the target: no adder on the target itself), so that the
+        # next compare's "d == 1" and "d == -1" are equalities of registers, not zero tests
+        # after the subtraction's carry chain.
         x = Signal(_P)  # the target block or drop would set: pos or cmd
-        m.d.comb += x.eq(Mux(self.block, self.pos, cmd))
+        tp1 = Signal(_P, init=1)  # target + 1
+        tm1 = Signal(_P, init=(1 << _P) - 1)  # target - 1
+        target = Signal(_P)
+        m.d.comb += [x.eq(Mux(self.block, self.pos, cmd)), target.eq(~ntarget)]
         with m.If(upd):
-            m.d.sync += ntarget.eq(Mux(reset_to, ~x, ntarget + Mux(self.dir, -1, 1)))
+            with m.If(reset_to):
+                m.d.sync += [ntarget.eq(~x), tp1.eq(x + 1), tm1.eq(x - 1)]
+            with m.Elif(self.dir):  # a rise toward +
+                m.d.sync += [ntarget.eq(~tp1), tp1.eq(tp1 + 1), tm1.eq(target)]
+            with m.Else():  # a rise toward -
+                m.d.sync += [ntarget.eq(~tm1), tm1.eq(tm1 - 1), tp1.eq(target)]
 
         # Next cycle's compare, per candidate target, from cmd_next (the + 1 of each
         # subtraction as a carry into bit 0). Kept: d = cmd_next - target. Moved by the rise
         # (target + 1 toward +, - 1 toward -): d - 1 or d + 1, whose flags follow from d's:
-        # d - 1 is 0 iff d == 1 and flips d's sign bit iff d's low 31 bits are 0; d + 1 is 0
-        # iff d == -1 and flips it iff they are all 1. Set to pos or cmd: cmd_next - pos and
-        # cmd_next - cmd, both, so that block (late: the interlocks' kill) only chooses. Every
-        # "is 0" that is an equality of two registers (d == 0, d's low 31 bits == 0, and the
-        # two set-to differences) is tested as one, bit by bit, beside the subtraction that
-        # gives the sign, not after it.
+        # d - 1 is 0 iff cmd_next == target + 1 and flips d's sign bit iff d's low 31 bits are
+        # 0 (cmd_next and target agree there); d + 1 is 0 iff cmd_next == target - 1 and
+        # flips it iff d's low 31 bits are all 1 (cmd_next and target - 1 agree there). Set to
+        # pos or cmd: cmd_next - pos and cmd_next - cmd, both, so that block (late: the
+        # interlocks' kill) only chooses. Every "is 0" is an equality of two registers, tested
+        # bit by bit beside the subtraction: only the sign bits come out of a carry chain.
         d = Signal(_P)
         d_pos, d_cmd = Signal(_P), Signal(_P)
         m.d.comb += [d.eq((Cat(1, cmd_u) + Cat(1, ntarget))[1:]),
                      d_pos.eq((Cat(1, cmd_u) + Cat(1, ~self.pos))[1:]),
                      d_cmd.eq((Cat(1, cmd_u) + Cat(1, ~cmd))[1:])]
-        lo_zero, lo_ones = Signal(), Signal()  # d's bits 1..30
         low_eq = Signal()  # d's bits 0..30 are 0: cmd_next and target agree there
-        m.d.comb += [lo_zero.eq(d[1:_P - 1] == 0), lo_ones.eq(d[1:_P - 1].all()),
-                     low_eq.eq(cmd_u[:_P - 1] == ~ntarget[:_P - 1])]
+        low_eq_m1 = Signal()  # d's bits 0..30 are all 1: cmd_next and target - 1 agree there
+        m.d.comb += [low_eq.eq(cmd_u[:_P - 1] == target[:_P - 1]),
+                     low_eq_m1.eq(cmd_u[:_P - 1] == tm1[:_P - 1])]
         due_keep, due_up, due_dn, back_up, back_dn = (Signal() for _ in range(5))
         m.d.comb += [
-            due_keep.eq(cmd_u != ~ntarget),
-            due_up.eq(~(lo_zero & d[0] & ~d[_P - 1])),  # d != 1
-            due_dn.eq(~(lo_ones & d[0] & d[_P - 1])),  # d != -1
+            due_keep.eq(cmd_u != target),
+            due_up.eq(cmd_u != tp1),  # d != 1
+            due_dn.eq(cmd_u != tm1),  # d != -1
             back_up.eq(d[_P - 1] ^ low_eq),
-            back_dn.eq(d[_P - 1] ^ (lo_ones & d[0])),
+            back_dn.eq(d[_P - 1] ^ low_eq_m1),
         ]
         due_pos, due_cmd = Signal(), Signal()
         m.d.comb += [due_pos.eq(cmd_u != self.pos.as_unsigned()),
