@@ -109,25 +109,44 @@ class AXI4LiteSlave(wiring.Component):
         aw_in = p["awaddr"]
         if self.bank is not None:  # the address and its decoded lines travel together
             aw_in = Cat(aw_in, self.bank.address_lines(aw_in[2:]))
-        aw_ready, aw_v, aw_beat = _skid(m, "aw", p["awvalid"], aw_in, take_w)
+        aw_ready, _, aw_v_next, aw_beat = _skid(m, "aw", p["awvalid"], aw_in, take_w)
         aw_addr = aw_beat[:self.addr_width]
         if self.bank is not None:
             m.d.comb += csr.w_sel.eq(aw_beat[self.addr_width:])
-        w_ready, w_v, w_beat = _skid(m, "w", p["wvalid"], Cat(p["wdata"], p["wstrb"]), take_w)
-        ar_ready, ar_v, ar_addr = _skid(m, "ar", p["arvalid"], p["araddr"], take_r)
+        w_ready, _, w_v_next, w_beat = _skid(m, "w", p["wvalid"], Cat(p["wdata"], p["wstrb"]),
+                                             take_w)
+        ar_ready, _, ar_v_next, ar_addr = _skid(m, "ar", p["arvalid"], p["araddr"], take_r)
+        b_full_next, b_resp = _response_queue(m, "b", take_w, p["bvalid"], p["bready"],
+                                              csr.w_err)
 
-        prefer_read = Signal()  # alternate when a read and a write are ready together
-        want_w, want_r = Signal(), Signal()
-        b_full, b_resp = _response_queue(m, "b", take_w, p["bvalid"], p["bready"], csr.w_err)
+        # Arbitration. A write waits for room in the B queue (its second entry free), not for
+        # bready. A read waits for the R channel: the bank holds the read data (and the
+        # read-back RAM its output) until the next read strobe, and a copy of them would put
+        # the RAM's clock-to-output in front of a register. A read and a write ready together
+        # alternate (prefer_read). With r_free = ~rvalid | rready:
+        #   want_w = aw_v & w_v & ~b_full
+        #   take_r = ar_v & r_free & (~want_w | prefer_read)
+        #   take_w = want_w & ~take_r
+        # Everything but r_free is a register, so both decisions are prepared a cycle ahead,
+        # from those registers' next values, for either value of r_free (r_a: the read if R is
+        # free; w_a / w_b: the write if R is free / not), and r_free only chooses: the strobes,
+        # which fan out to every register's enable in the bank, are one LUT from flip-flops.
+        prefer_read, prefer_next = Signal(), Signal()
+        want_w_next = Signal()
+        r_a, w_a, w_b = Signal(), Signal(), Signal()
+        r_a_next = Signal()
+        r_free = Signal()
         m.d.comb += [
-            # a write waits for room in the B queue (its second entry free), not for bready
-            want_w.eq(aw_v & w_v & ~b_full),
-            # a read waits for the R channel: the bank holds the read data (and the read-back
-            # RAM its output) until the next read strobe, and a copy of them would put the
-            # RAM's clock-to-output in front of a register
-            want_r.eq(ar_v & (~p["rvalid"] | p["rready"])),
-            take_r.eq(want_r & (~want_w | prefer_read)),
-            take_w.eq(want_w & ~take_r),
+            prefer_next.eq(Mux(take_r, 0, Mux(take_w, 1, prefer_read))),
+            want_w_next.eq(aw_v_next & w_v_next & ~b_full_next),
+            r_a_next.eq(ar_v_next & (~want_w_next | prefer_next)),
+            r_free.eq(~p["rvalid"] | p["rready"]),
+            take_r.eq(r_free & r_a),
+            take_w.eq(Mux(r_free, w_a, w_b)),
+        ]
+        m.d.sync += [prefer_read.eq(prefer_next), r_a.eq(r_a_next),
+                     w_a.eq(want_w_next & ~r_a_next), w_b.eq(want_w_next)]
+        m.d.comb += [
             p["awready"].eq(aw_ready), p["wready"].eq(w_ready), p["arready"].eq(ar_ready),
             # CSR bus, one access per cycle, every address and data from a register; each
             # direction's own address: the bank decodes both while this arbitrates
@@ -142,11 +161,6 @@ class AXI4LiteSlave(wiring.Component):
             p["bresp"].eq(Mux(b_resp, SLVERR, OKAY)),
         ]
         with m.If(take_r):
-            m.d.sync += prefer_read.eq(0)
-        with m.Elif(take_w):
-            m.d.sync += prefer_read.eq(1)
-
-        with m.If(take_r):
             m.d.sync += p["rvalid"].eq(1)
         with m.Elif(p["rready"]):
             m.d.sync += p["rvalid"].eq(0)
@@ -155,14 +169,15 @@ class AXI4LiteSlave(wiring.Component):
 
 def _response_queue(m: Module, name: str, issue: Value, valid: Signal, ready: Value,
                     result: Value):
-    """A two-entry queue of B responses: ``(full, head)``; drives ``valid``.
+    """A two-entry queue of B responses: ``(full_next, head)``; drives ``valid``.
 
     A strobe (``issue``) in cycle c reserves an entry at the end of c: the head if it is free
     or being taken, else the second. The bank holds the access' ``result`` from c + 1 until
     its next strobe, so an entry reads it live in the cycle after its issue ("fresh") and keeps
     a copy from then on. ``full`` (the second entry taken) is the only thing the issue waits
     for: a flip-flop, so the master's ``ready`` never reaches the CSR strobe, and with a ready
-    master the second entry stays free (one response per cycle).
+    master the second entry stays free (one response per cycle). ``full_next`` is what that
+    flip-flop will hold in the next cycle.
     """
     w = len(result)
     head, head_fresh = Signal(w, name=f"{name}_head"), Signal(name=f"{name}_head_fresh")
@@ -184,11 +199,14 @@ def _response_queue(m: Module, name: str, issue: Value, valid: Signal, ready: Va
             m.d.sync += [head.eq(now_second), second_v.eq(0)]
         with m.Else():
             m.d.sync += valid.eq(0)
-    return second_v, now_head
+    full_next = Signal(name=f"{name}_full_next")
+    m.d.comb += full_next.eq(Mux(issue, second_v | (valid & ~ready), second_v & ~leave))
+    return full_next, now_head
 
 
 def _skid(m: Module, name: str, valid: Value, data: Value, take: Value):
-    """A two-entry skid buffer on one input channel: ``(ready, head_valid, head)``.
+    """A two-entry skid buffer on one input channel: ``(ready, head_valid, head_valid_next,
+    head)``; ``head_valid_next`` is what ``head_valid`` will be in the next cycle.
 
     ``ready`` is "the skid entry is free" (a flip-flop); a beat arriving while the head is
     held and not taken waits in the skid entry, so ``ready`` can stay high while the head
@@ -209,4 +227,6 @@ def _skid(m: Module, name: str, valid: Value, data: Value, take: Value):
         m.d.sync += [head.eq(data), head_v.eq(1)]
     with m.Else():
         m.d.sync += head_v.eq(0)
-    return ~skid_v, head_v, head
+    head_v_next = Signal(name=f"{name}_head_valid_next")
+    m.d.comb += head_v_next.eq((head_v & ~take) | skid_v | accept)
+    return ~skid_v, head_v, head_v_next, head
