@@ -114,12 +114,20 @@ class StepGen(wiring.Component):
         #   ``t_dir`` is ``t_setup`` after a ``dir`` change (``setup``) and ``t_hold`` after a
         #   fall (``t_setup`` is 0 from the rise it allowed until the next change, and
         #   ``t_hold`` is 0 from the change it allowed until the next fall).
+        # * Each timer's "reads 0" (``done``) is a flip-flop of its own, prepared with the
+        #   timer: for every value the timer can take next (loaded, counted down, kept) from
+        #   values known early, so the decision chooses, and no zero test sits in front of it.
         t_pulse = Signal(_T)
         t_dir = Signal(_T)
         setup = Signal()  # t_dir holds t_setup (else t_hold)
+        pulse_done = Signal(init=1)  # t_pulse[1:] == 0 (t_pulse is 0 out of reset)
+        dir_done = Signal(init=1)  # t_dir[1:] == 0
 
         def done(t):  # the timer reads 0 (t_high: 1)
-            return t[1:] == 0
+            return pulse_done if t is t_pulse else dir_done
+
+        def zero(v):  # a raw timing value that reads 0 once loaded
+            return v[1:] == 0
 
         # ~(slip + pos) [steps], 32-bit wrap-around; slip = 0 and pos = 0 at reset
         ntarget = Signal(_P, init=(1 << _P) - 1)
@@ -235,21 +243,24 @@ class StepGen(wiring.Component):
         with m.Else():
             m.d.sync += [due.eq(due_keep), back.eq(d[_P - 1])]
 
+        # counted down from t (> 1 here), a timer reads 0 next iff t == 2
         with m.If(rise):
             m.d.sync += [
                 self.step.eq(1),
-                t_pulse.eq(self.step_len),
+                t_pulse.eq(self.step_len), pulse_done.eq(zero(self.step_len)),
                 self.pos.eq(self.pos + Mux(self.dir, 1, -1)),
             ]
         with m.Elif(fall):
-            m.d.sync += [self.step.eq(0), t_pulse.eq(self.step_space)]
+            m.d.sync += [self.step.eq(0), t_pulse.eq(self.step_space),
+                         pulse_done.eq(zero(self.step_space))]
         with m.Elif(~done(t_pulse)):  # t_high while high, t_space while low
-            m.d.sync += t_pulse.eq(t_pulse - 1)
+            m.d.sync += [t_pulse.eq(t_pulse - 1), pulse_done.eq(t_pulse == 2)]
 
         with m.If(turn):
-            m.d.sync += [self.dir.eq(~back), t_dir.eq(self.dir_setup), setup.eq(1)]
+            m.d.sync += [self.dir.eq(~back), t_dir.eq(self.dir_setup), setup.eq(1),
+                         dir_done.eq(zero(self.dir_setup))]
         with m.Elif(fall):
-            m.d.sync += [t_dir.eq(self.dir_hold), setup.eq(0)]
+            m.d.sync += [t_dir.eq(self.dir_hold), setup.eq(0), dir_done.eq(zero(self.dir_hold))]
         with m.Elif(~self.step & ~done(t_dir)):
-            m.d.sync += t_dir.eq(t_dir - 1)
+            m.d.sync += [t_dir.eq(t_dir - 1), dir_done.eq(t_dir == 2)]
         return m
