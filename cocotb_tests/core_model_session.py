@@ -1,8 +1,8 @@
 """The scripted host session of the RTL-vs-model test (``cocotb_tests/core_model_tb.py``).
 
 Pure host code over :class:`sw.driver.MotionDriver`: configuration, >= 200 random seeded
-segments streamed with refill, jogs, a controlled stop, limit / E-stop / alarm pin events
-(through the testbench's ``set_pin``), refused values, a watchdog expiry, a stop-enabled
+segments streamed with refill, jogs, a controlled stop, host aborts, limit / E-stop / alarm pin
+events (through the testbench's ``set_pin``), refused values, a watchdog expiry, a stop-enabled
 ``timing_wait``, and full register snapshots along the way. The testbench records what the RTL
 answered; the replay into the model must answer the same.
 """
@@ -18,8 +18,8 @@ from sw.formats import ACC_FRAC, D1, D2, D3, P0, record_words
 from sw.regmap import REGMAP
 from sw.segments import SegmentRecord, pack
 
-__all__ = ["AXES", "TIMING", "VMAX_STEPS_TICK", "host_session", "random_records", "snapshot",
-           "stream", "wait_idle"]
+__all__ = ["AXES", "TIMING", "VMAX_STEPS_TICK", "abort_sweep", "host_session", "random_records",
+           "snapshot", "stream", "wait_idle"]
 
 AXES = 4
 TIMING = {"step_len": 2, "step_space": 3, "dir_setup": 4, "dir_hold": 3}
@@ -102,6 +102,25 @@ async def wait_idle(drv: MotionDriver, poll_s: float, limit: int = 4000) -> None
     raise AssertionError("core never became idle")
 
 
+async def abort_sweep(drv: MotionDriver, clk_hz: int, n: int = 20) -> None:
+    """Host aborts against a step train at the pulse-timing limit: a hold record that starts
+    300 steps ahead of axis 0, so a step rises every step_len + step_space cycles. The ``n``
+    aborts meet the train at varied phases (each waits one clock longer, and the record
+    starts at a tick), so the step edges around them pin down the cycle an abort acts in: a
+    one-cycle difference shows wherever a rise falls in that cycle."""
+    for k in range(n):
+        here = await drv.positions()
+        p0 = tuple(P0.to_int(x + (300 if a == 0 else 0) + 0.5) for a, x in enumerate(here))
+        rec = SegmentRecord(40, True, p0, (0,) * AXES, (0,) * AXES, (0,) * AXES)
+        await drv.push_words(pack([rec]))
+        await drv.start()
+        await drv.bus.sleep((600 + k) / clk_hz)
+        await drv.abort()
+        await drv.kick()
+        await drv.clear_faults()  # timing_wait (flag only)
+    await snapshot(drv)  # aborted
+
+
 async def host_session(tb: Any, n_seg: int, seed: int, jumps: bool) -> dict:
     """The whole session; ``tb`` gives ``driver`` and ``async set_pin(name, value)``."""
     drv = tb.driver
@@ -159,6 +178,7 @@ async def host_session(tb: Any, n_seg: int, seed: int, jumps: bool) -> dict:
     await drv.kick()
     await drv.clear_faults()
     await drv.fault_cause()
+    await abort_sweep(drv, info.clk_hz)
     # A material pulse and its event clear, a bad jog (beyond VMAX) and an unmapped read.
     await tb.set_pin("material", 1)
     await drv.bus.sleep(0.0001)

@@ -171,15 +171,18 @@ class MotionCore(wiring.Component):
         # cycle c blocks new step rises from c + 1 (no rise after c + 1): 3 cycles after the
         # synchronised E-stop with the minimum debounce, the enables still drop in cycle c.
         # The limit inhibits take the same register (a switch read in cycle c admits no rise
-        # toward it after c + 1); AXIS_STATUS shows them unregistered.
+        # toward it after c + 1); AXIS_STATUS shows them unregistered. So does the host's
+        # abort (CTRL.ABORT acts from the second cycle after its write strobe, not the first):
+        # the bank's strobe flip-flop sits far from the step generators it blocks.
         kill_q, stop_q = Signal(name="kill_q"), Signal(name="stop_q")
+        abort_q = Signal(name="abort_q")
         inh_pos_q, inh_neg_q = Signal(n, name="inhibit_pos_q"), Signal(n, name="inhibit_neg_q")
-        m.d.sync += [kill_q.eq(ilk.kill), stop_q.eq(ilk.stop_request),
+        m.d.sync += [kill_q.eq(ilk.kill), stop_q.eq(ilk.stop_request), abort_q.eq(bank.ctrl.abort),
                      inh_pos_q.eq(ilk.inhibit_pos), inh_neg_q.eq(ilk.inhibit_neg)]
         ctrl = bank.ctrl
         m.d.comb += [
             dp.word_data.eq(bank.seg_data.word), dp.word_stb.eq(bank.seg_data.stb),
-            dp.start.eq(ctrl.start), dp.stop.eq(ctrl.stop), dp.abort.eq(ctrl.abort),
+            dp.start.eq(ctrl.start), dp.stop.eq(ctrl.stop), dp.abort.eq(abort_q),
             dp.kill.eq(kill_q), dp.stop_request.eq(stop_q),
             dp.inhibit_pos.eq(inh_pos_q), dp.inhibit_neg.eq(inh_neg_q),
             bank.config.axes.eq(n),
