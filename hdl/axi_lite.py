@@ -109,13 +109,13 @@ class AXI4LiteSlave(wiring.Component):
         aw_in = p["awaddr"]
         if self.bank is not None:  # the address and its decoded lines travel together
             aw_in = Cat(aw_in, self.bank.address_lines(aw_in[2:]))
-        aw_ready, _, aw_v_next, aw_beat = _skid(m, "aw", p["awvalid"], aw_in, take_w)
+        aw_ready, aw_v_next, aw_beat = _skid(m, "aw", p["awvalid"], aw_in, take_w)
         aw_addr = aw_beat[:self.addr_width]
         if self.bank is not None:
             m.d.comb += csr.w_sel.eq(aw_beat[self.addr_width:])
-        w_ready, _, w_v_next, w_beat = _skid(m, "w", p["wvalid"], Cat(p["wdata"], p["wstrb"]),
+        w_ready, w_v_next, w_beat = _skid(m, "w", p["wvalid"], Cat(p["wdata"], p["wstrb"]),
                                              take_w)
-        ar_ready, _, ar_v_next, ar_addr = _skid(m, "ar", p["arvalid"], p["araddr"], take_r)
+        ar_ready, ar_v_next, ar_addr = _skid(m, "ar", p["arvalid"], p["araddr"], take_r)
         b_full_next, b_resp = _response_queue(m, "b", take_w, p["bvalid"], p["bready"],
                                               csr.w_err)
 
@@ -205,8 +205,8 @@ def _response_queue(m: Module, name: str, issue: Value, valid: Signal, ready: Va
 
 
 def _skid(m: Module, name: str, valid: Value, data: Value, take: Value):
-    """A two-entry skid buffer on one input channel: ``(ready, head_valid, head_valid_next,
-    head)``; ``head_valid_next`` is what ``head_valid`` will be in the next cycle.
+    """A two-entry skid buffer on one input channel: ``(ready, head_valid_next, head)``;
+    ``head_valid_next`` is what the head's valid flag will be in the next cycle.
 
     ``ready`` is "the skid entry is free" (a flip-flop); a beat arriving while the head is
     held and not taken waits in the skid entry, so ``ready`` can stay high while the head
@@ -229,4 +229,4 @@ def _skid(m: Module, name: str, valid: Value, data: Value, take: Value):
         m.d.sync += head_v.eq(0)
     head_v_next = Signal(name=f"{name}_head_valid_next")
     m.d.comb += head_v_next.eq((head_v & ~take) | skid_v | accept)
-    return ~skid_v, head_v, head_v_next, head
+    return ~skid_v, head_v_next, head

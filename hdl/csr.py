@@ -222,7 +222,7 @@ class CSRBank(wiring.Component):
         self._where = {reg.name: divmod(reg.offset // 4, 1 << nb) for reg in regmap}
         self._blocks = sorted({b for b, _ in self._where.values()})
         self._offsets = sorted({o for _, o in self._where.values()})
-        sel_w = len(self._blocks) + len(self._offsets) if predecoded_writes else 0
+        sel_w = self.address_lines_width if predecoded_writes else 0
         super().__init__({"bus": In(CSRSignature(addr_width, sel_w)),
                           **_members(regmap, external)})
 
