@@ -94,6 +94,12 @@ class MotionDatapath(wiring.Component):
         Tick = ``2**tick_log2`` cycles; at least :func:`sw.formats.min_tick_log2` (5 for 4 axes).
     fifo_depth : int
         FIFO capacity [records].
+    registered_inputs : bool
+        ``kill``, ``abort``, ``stop_request`` and ``inhibit_pos`` / ``inhibit_neg`` pass one
+        register first: each acts one cycle later than the rules above say (for the top,
+        whose interlocks and bus sit a register away from the step generators). The step
+        generators' block then comes from a flip-flop of its own, prepared from the
+        unregistered inputs.
 
     Members
     -------
@@ -145,13 +151,15 @@ class MotionDatapath(wiring.Component):
         The shared tick enable.
     """
 
-    def __init__(self, axes: int = 4, tick_log2: int = 10, fifo_depth: int = 256) -> None:
+    def __init__(self, axes: int = 4, tick_log2: int = 10, fifo_depth: int = 256,
+                 registered_inputs: bool = False) -> None:
         if not isinstance(tick_log2, int) or not min_tick_log2(axes) <= tick_log2 <= 16:
             raise ValueError(
                 f"tick_log2 must be an integer in {min_tick_log2(axes)}..16 for {axes} axes, "
                 f"not {tick_log2!r}"
             )
         self.axes, self.tick_log2, self.fifo_depth = axes, tick_log2, fifo_depth
+        self.registered_inputs = registered_inputs
         assert (1 << tick_log2) > axes + RAMP_LATENCY  # a ramp sequence ends within its tick
         tw = STEP_TIMING.width
         super().__init__({
@@ -205,9 +213,19 @@ class MotionDatapath(wiring.Component):
         tick = Signal()
         m.d.sync += tick.eq(tick_cnt == (1 << self.tick_log2) - 2)
 
+        if self.registered_inputs:
+            kill, abort, stop_req = Signal(name="kill_q"), Signal(name="abort_q"), Signal(
+                name="stop_request_q")
+            inh_pos, inh_neg = Signal(n, name="inhibit_pos_q"), Signal(n, name="inhibit_neg_q")
+            m.d.sync += [kill.eq(self.kill), abort.eq(self.abort),
+                         stop_req.eq(self.stop_request),
+                         inh_pos.eq(self.inhibit_pos), inh_neg.eq(self.inhibit_neg)]
+        else:
+            kill, abort, stop_req = self.kill, self.abort, self.stop_request
+            inh_pos, inh_neg = self.inhibit_pos, self.inhibit_neg
         blk = Signal()
         stop_any = Signal()
-        m.d.comb += [blk.eq(self.abort | self.kill), stop_any.eq(self.stop | self.stop_request)]
+        m.d.comb += [blk.eq(abort | kill), stop_any.eq(self.stop | stop_req)]
         # kill / abort in cycle c: the velocities drop to 0 and no step rises after c at once;
         # the wide position rebase and the S-curve state clear follow at the end of c + 1, from
         # a register (blk_d). The step generators take the command through one register
@@ -218,6 +236,14 @@ class MotionDatapath(wiring.Component):
         # change while blocked. This keeps the interlocks' kill off ~1,000 flip-flop inputs.
         blk_d, blk_dd = Signal(name="blk_d"), Signal(name="blk_dd")
         m.d.sync += [blk_d.eq(blk), blk_dd.eq(blk_d)]
+        # the step generators' block: blk | blk_d | blk_dd, from one flip-flop when the
+        # unregistered kill / abort are at hand (the interlocks' kill would otherwise pass a
+        # flip-flop and an OR before its ~100 loads per generator)
+        sg_block = Signal()
+        if self.registered_inputs:
+            m.d.sync += sg_block.eq(self.kill | self.abort | blk | blk_d)
+        else:
+            m.d.comb += sg_block.eq(blk | blk_d | blk_dd)
 
         # FIFO, status
         m.d.comb += [
@@ -268,12 +294,11 @@ class MotionDatapath(wiring.Component):
                 ip[i].vel_in.eq(rp.vel_next),
                 # the step generator registers the command (its compare of the next cycle
                 # is prepared from cmd_next), so the DDS carry never reaches it in a cycle
-                sg[i].cmd_next.eq(ip[i].cmd), sg[i].block.eq(blk | blk_d | blk_dd),
+                sg[i].cmd_next.eq(ip[i].cmd), sg[i].block.eq(sg_block),
                 ip[i].rebase.eq(blk_d), ip[i].zero_vel.eq(blk),
                 sg[i].step_len.eq(self.step_len[i]), sg[i].step_space.eq(self.step_space[i]),
                 sg[i].dir_setup.eq(self.dir_setup[i]), sg[i].dir_hold.eq(self.dir_hold[i]),
-                sg[i].inhibit_pos.eq(self.inhibit_pos[i]),
-                sg[i].inhibit_neg.eq(self.inhibit_neg[i]),
+                sg[i].inhibit_pos.eq(inh_pos[i]), sg[i].inhibit_neg.eq(inh_neg[i]),
                 self.step[i].eq(sg[i].step), self.dir[i].eq(sg[i].dir),
                 self.pos[i].eq(sg[i].pos), self.vel[i].eq(ip[i].vel),
             ]

@@ -138,6 +138,23 @@ def _add1(m: Module, x, y, width: int) -> Signal:
     return s
 
 
+def _add3(m: Module, x, y, z, width: int, plus2: bool = False) -> Signal:
+    """``x + y + z`` (``+ 2`` with ``plus2``) in ``width`` bits signed, as a carry-save layer
+    (one LUT per bit for the sum, one for the carry) and a single carry chain: three
+    operands cost one LUT level more than two, not a second chain. The ``+ 2`` is the
+    shifted carry's free bit 0 and the chain's carry-in."""
+    xe, ye, ze = (Signal(signed(width)) for _ in range(3))
+    s, c = Signal(width), Signal(width)
+    out = Signal(signed(width))
+    m.d.comb += [xe.eq(x), ye.eq(y), ze.eq(z),
+                 s.eq(xe ^ ye ^ ze), c.eq((xe & ye) | (xe & ze) | (ye & ze))]
+    if plus2:  # s + (2c + 1) + 1
+        m.d.comb += out.eq((Cat(Const(1, 1), s) + Cat(Const(1, 1), Const(1, 1), c))[1:])
+    else:
+        m.d.comb += out.eq(s + Cat(Const(0, 1), c))
+    return out
+
+
 class RampPipeline(wiring.Component):
     """:class:`AxisRamp`'s function split into :data:`RAMP_LATENCY` register stages. Operands
     enter with ``in_valid`` in cycle c; the result is on the outputs with ``out_valid`` in cycle
@@ -155,7 +172,8 @@ class RampPipeline(wiring.Component):
     1     the operands as they came
     2     direction ``neg``, distance ``r = |target - v|`` (kept inverted), ``ms = ±a``
           toward the target
-    3     ``up = ms + J``, ``dn = ms - J``, ``bm = brake + ms``; ``r`` against ``A``, ``J``, 0
+    3     ``up = ms + J``, ``dn = ms - J``, ``bm = brake + ms``; ``r`` against ``A``, ``J``, 0;
+          the tests ``r >= bm`` (hold) and ``dn >= r``, each a three-operand sum
     4     every branch of the rule but "raise" resolved (its step amount, new ``a`` and
           ``brake``, snap); ``d = r - bm`` and ``up <= A`` for the raise test
     5     raise or not (``d >= up``, i.e. ``r >= up + brake + ms``) picks the result; amount
@@ -274,13 +292,15 @@ class RampPipeline(wiring.Component):
         rleA, rleJ = Signal(), Signal()
         trap3, A0_3, az3, bz3 = Signal(), Signal(), Signal(), Signal()
         r0_3, rleA3, rleJ3 = Signal(), Signal(), Signal()
-        # the two equalities the raise branch needs (bm == 0, r == up) as flags from here,
-        # where their sums are made: in 3 -> 4 they would follow the wide compares there
         up_sum, bm_sum = Signal(signed(MW)), Signal(signed(MW + 1))
-        r2 = Signal(VW)
-        bm0_3, rup3 = Signal(), Signal()
-        m.d.comb += [up_sum.eq(ms2 + J2), bm_sum.eq(b2 + ms2), r2.eq(~nr2)]
-        m.d.sync += [bm0_3.eq(bm_sum == 0), rup3.eq(r2 == up_sum)]
+        m.d.comb += [up_sum.eq(ms2 + J2), bm_sum.eq(b2 + ms2)]
+        # the 3 -> 4 branch decisions hold (r >= bm) and dnger (dn >= r) from flip-flops:
+        # q = bm - r - 1 = brake + ms + nr and dn - r = ms + ~J + nr + 2, three operands each
+        nrx2 = Cat(nr2, Const(1, 1)).as_signed()  # -r - 1, sign-extended
+        q_sum = _add3(m, nrx2, b2, ms2, MW + 2)
+        dr_sum = _add3(m, ms2, Cat(~J2, Const(1, 1)).as_signed(), nrx2, MW + 2, plus2=True)
+        q3, hold3, dnger3 = Signal(signed(MW + 2)), Signal(), Signal()
+        m.d.sync += [q3.eq(q_sum), hold3.eq(q_sum < 0), dnger3.eq(dr_sum >= 0)]
         m.d.sync += [
             nr3.eq(nr2), ms3.eq(ms2), A3.eq(A2), b3.eq(b2),
             up3.eq(up_sum), dn3.eq(ms2 - J2), bm3.eq(bm_sum),
@@ -307,20 +327,19 @@ class RampPipeline(wiring.Component):
         away, upneg, hold, upleA = Signal(), Signal(), Signal(), Signal()
         dnpos, dnger, req = Signal(), Signal(), Signal()
         r3 = Signal(VW)  # only where the inversion folds into the LUT: equality, mux input
-        nrx3 = Signal(signed(VW + 1))
         q = Signal(signed(MW + 2))  # bm - r - 1 = -(r - bm) - 1
         bdn = Signal(signed(MW + 1))
         m.d.comb += [
-            r3.eq(~nr3), nrx3.eq(Cat(nr3, Const(1, 1)).as_signed()),
+            r3.eq(~nr3),
             away.eq(ms3 < 0), upneg.eq(up3 < 0),
             # A < 2**RAMP_ACCEL_W: compare only the low bits
             upleA.eq((up3 < 0) | ((up3[RAMP_ACCEL_W:] == 0) & (up3[:RAMP_ACCEL_W] <= A3))),
-            q.eq(nrx3 + bm3), hold.eq(q < 0), req.eq(r3 == bm3),
-            dnpos.eq(dn3 > 0), dnger.eq(_add1(m, dn3, nrx3, MW + 2) >= 0), bdn.eq(b3 - dn3),
+            q.eq(q3), hold.eq(hold3), req.eq(r3 == bm3),
+            dnpos.eq(dn3 > 0), dnger.eq(dnger3), bdn.eq(b3 - dn3),
         ]
-        # The late signals (after a carry chain in this cycle) are hold and dnger; they pick
-        # between values muxed from early ones in parallel, so the chains meet one or two
-        # LUT levels. "down" = none of trapezoid, r == 0, away, hold.
+        # hold and dnger come from flip-flops (made in 2 -> 3); they pick between values
+        # muxed in parallel, so the only carry chains here (away, upneg, dnpos, upleA, bdn)
+        # meet one or two LUT levels. "down" = none of trapezoid, r == 0, away, hold.
         down = Signal()
         m.d.comb += down.eq(~trap3 & ~r0_3 & ~away & ~hold)
         # amount when not down: alt3 for the trapezoid, r == 0 (creep min(0, J) = 0), away
@@ -373,12 +392,16 @@ class RampPipeline(wiring.Component):
         q4 = Signal(signed(VW + 1))
         snap_up4, cand_up4, zero_fb4 = Signal(), Signal(), Signal()
         bn_up4 = Signal(RAMP_W)
+        # the raise's snap (bm == 0 and r == up): equalities of this stage's registers, not
+        # tests after the sums' carry chains in 2 -> 3
+        snap_up = Signal()
+        m.d.comb += snap_up.eq((bm3 == 0) & (r3 == up3))
         m.d.sync += [
             up4.eq(up3), q4.eq(q), zero_fb4.eq(zero_fb),
-            snap_up4.eq(bm0_3 & rup3),
+            snap_up4.eq(snap_up),
             # up > 0 here, so r >= up + bm implies hold (d >= 0)
             cand_up4.eq(~trap3 & ~r0_3 & ~away & hold & upleA),
-            bn_up4.eq(Mux(bm0_3 & rup3, 0, bm3)),
+            bn_up4.eq(Mux(snap_up, 0, bm3)),
         ]
 
         # 4 -> 5: raise iff r >= up + bm, i.e. up <= d, i.e. up + q < 0. Amount and m' leave

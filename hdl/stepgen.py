@@ -191,14 +191,22 @@ class StepGen(wiring.Component):
         # (a rise makes one of them the target: no adder on the target itself), so that the
         # next compare's "d == 1" and "d == -1" are equalities of registers, not zero tests
         # after the subtraction's carry chain.
+        # Block (late: the interlocks' kill) only chooses between pos and cmd and their
+        # neighbours, all made before it: cmd + 1 and cmd - 1 are registers beside cmd (from
+        # cmd_next), pos + 1 and pos - 1 adders on a register.
         x = Signal(_P)  # the target block or drop would set: pos or cmd
         tp1 = Signal(_P, init=1)  # target + 1
         tm1 = Signal(_P, init=(1 << _P) - 1)  # target - 1
         target = Signal(_P)
-        m.d.comb += [x.eq(Mux(self.block, self.pos, cmd)), target.eq(~ntarget)]
+        cmd_p1, cmd_m1 = Signal(_P, init=1), Signal(_P, init=(1 << _P) - 1)
+        pos_p1, pos_m1 = Signal(_P), Signal(_P)
+        m.d.sync += [cmd_p1.eq(self.cmd_next + 1), cmd_m1.eq(self.cmd_next - 1)]
+        m.d.comb += [x.eq(Mux(self.block, self.pos, cmd)), target.eq(~ntarget),
+                     pos_p1.eq(self.pos + 1), pos_m1.eq(self.pos - 1)]
         with m.If(upd):
             with m.If(reset_to):
-                m.d.sync += [ntarget.eq(~x), tp1.eq(x + 1), tm1.eq(x - 1)]
+                m.d.sync += [ntarget.eq(~x), tp1.eq(Mux(self.block, pos_p1, cmd_p1)),
+                             tm1.eq(Mux(self.block, pos_m1, cmd_m1))]
             with m.Elif(self.dir):  # a rise toward +
                 m.d.sync += [ntarget.eq(~tp1), tp1.eq(tp1 + 1), tm1.eq(target)]
             with m.Else():  # a rise toward -
@@ -248,7 +256,7 @@ class StepGen(wiring.Component):
             m.d.sync += [
                 self.step.eq(1),
                 t_pulse.eq(self.step_len), pulse_done.eq(zero(self.step_len)),
-                self.pos.eq(self.pos + Mux(self.dir, 1, -1)),
+                self.pos.eq(Mux(self.dir, pos_p1, pos_m1)),
             ]
         with m.Elif(fall):
             m.d.sync += [self.step.eq(0), t_pulse.eq(self.step_space),

@@ -77,7 +77,7 @@ class MotionCore(wiring.Component):
         self.axes, self.fifo_depth = axes, fifo_depth
         self.regmap: RegisterMap = REGMAP if axes == REGMAP.axes else build_regmap(axes)
         # Build the datapath now so a bad tick_log2 is reported at construction.
-        self._datapath = MotionDatapath(axes, tick_log2, fifo_depth)
+        self._datapath = MotionDatapath(axes, tick_log2, fifo_depth, registered_inputs=True)
         ones = (1 << axes) - 1
         super().__init__({
             **axil_members(AXI_ADDR_WIDTH),
@@ -165,26 +165,22 @@ class MotionCore(wiring.Component):
         m.d.comb += bank.irq_status.fifo_low.eq(fifo_low & en.fifo_low)
 
         # --- motion control and status -------------------------------------------------------
-        # The interlocks' stop reactions reach the datapath through one register: their logic
-        # (every fault source, its enable and reaction, the clear masks) and the datapath's
-        # (step generators, state, FIFO) would otherwise share one clock cycle. So a kill in
-        # cycle c blocks new step rises from c + 1 (no rise after c + 1): 3 cycles after the
-        # synchronised E-stop with the minimum debounce, the enables still drop in cycle c.
-        # The limit inhibits take the same register (a switch read in cycle c admits no rise
-        # toward it after c + 1); AXIS_STATUS shows them unregistered. So does the host's
-        # abort (CTRL.ABORT acts from the second cycle after its write strobe, not the first):
-        # the bank's strobe flip-flop sits far from the step generators it blocks.
-        kill_q, stop_q = Signal(name="kill_q"), Signal(name="stop_q")
-        abort_q = Signal(name="abort_q")
-        inh_pos_q, inh_neg_q = Signal(n, name="inhibit_pos_q"), Signal(n, name="inhibit_neg_q")
-        m.d.sync += [kill_q.eq(ilk.kill), stop_q.eq(ilk.stop_request), abort_q.eq(bank.ctrl.abort),
-                     inh_pos_q.eq(ilk.inhibit_pos), inh_neg_q.eq(ilk.inhibit_neg)]
+        # The interlocks' stop reactions reach the datapath through one register (the
+        # datapath's registered_inputs): their logic (every fault source, its enable and
+        # reaction, the clear masks) and the datapath's (step generators, state, FIFO) would
+        # otherwise share one clock cycle. So a kill in cycle c blocks new step rises from
+        # c + 1 (no rise after c + 1): 3 cycles after the synchronised E-stop with the minimum
+        # debounce, the enables still drop in cycle c. The limit inhibits take the same
+        # register (a switch read in cycle c admits no rise toward it after c + 1);
+        # AXIS_STATUS shows them unregistered. So does the host's abort (CTRL.ABORT acts from
+        # the second cycle after its write strobe, not the first): the bank's strobe
+        # flip-flop sits far from the step generators it blocks.
         ctrl = bank.ctrl
         m.d.comb += [
             dp.word_data.eq(bank.seg_data.word), dp.word_stb.eq(bank.seg_data.stb),
-            dp.start.eq(ctrl.start), dp.stop.eq(ctrl.stop), dp.abort.eq(abort_q),
-            dp.kill.eq(kill_q), dp.stop_request.eq(stop_q),
-            dp.inhibit_pos.eq(inh_pos_q), dp.inhibit_neg.eq(inh_neg_q),
+            dp.start.eq(ctrl.start), dp.stop.eq(ctrl.stop), dp.abort.eq(ctrl.abort),
+            dp.kill.eq(ilk.kill), dp.stop_request.eq(ilk.stop_request),
+            dp.inhibit_pos.eq(ilk.inhibit_pos), dp.inhibit_neg.eq(ilk.inhibit_neg),
             bank.config.axes.eq(n),
             bank.config.fifo_depth_log2.eq(self.fifo_depth.bit_length() - 1),
             bank.config.tick_log2.eq(self.tick_log2),

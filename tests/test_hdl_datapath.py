@@ -33,22 +33,30 @@ def setup_inputs(script: dict, axes: int = AXES, vmax: int = VMAX_RAW, timing=No
         script[0].append(("param", "vmax", vmax, a))
 
 
+#: The inputs ``registered_inputs`` delays by one cycle (levels, and the abort strobe).
+REGISTERED = {"kill", "abort", "stop_request", "inhibit_pos", "inhibit_neg"}
+
+
 def run_both(script: dict, n_cycles: int, *, axes=AXES, tick_log2=TICK_LOG2, depth=DEPTH,
-             name="case"):
-    """Apply ``script`` {cycle: [actions]} to RTL and model; return both observations."""
-    dut = MotionDatapath(axes, tick_log2, depth)
+             name="case", registered=False):
+    """Apply ``script`` {cycle: [actions]} to RTL and model; return both observations. With
+    ``registered`` the RTL is built with ``registered_inputs`` and the model sees the
+    inputs it registers one cycle later."""
+    dut = MotionDatapath(axes, tick_log2, depth, registered_inputs=registered)
     model = DatapathModel(axes, tick_log2, depth)
     for c in sorted(script):
         for act in script[c]:
             kind = act[0]
+            mc = c + 1 if registered and kind in ("level", "strobe") and act[1] in REGISTERED \
+                else c
             if kind == "param":
                 model.set_param(c, act[1], act[2], act[3])
             elif kind == "level":
-                model.set_level(c, act[1], act[2], act[3] if len(act) > 3 else None)
+                model.set_level(mc, act[1], act[2], act[3] if len(act) > 3 else None)
             elif kind == "word":
                 model.push_word(c, act[1])
             elif kind == "strobe":
-                model.strobe(c, act[1], act[2] if len(act) > 2 else 1)
+                model.strobe(mc, act[1], act[2] if len(act) > 2 else 1)
     model.run_until(n_cycles)
 
     rtl = {"rises": [[] for _ in range(axes)], "dirs": [[] for _ in range(axes)]}
@@ -391,6 +399,19 @@ def test_random_control_events(seed):
     n = 3000
     rtl, model = run_both(random_scenario(seed, n), n, name=f"random{seed}")
     compare(rtl, model)
+
+
+@pytest.mark.parametrize("seed", [*range(4), *(pytest.param(s, marks=pytest.mark.slow)
+                                              for s in range(4, 60))])
+@pytest.mark.parametrize("axes", [AXES, 4])
+def test_random_control_events_registered_inputs(seed, axes):
+    """The same with ``registered_inputs`` (the top's build): RTL and the model fed the
+    kills, aborts, stop requests and inhibits one cycle later agree on everything."""
+    n = 3000
+    kw = {"axes": 4, "tick_log2": 5, "depth": 4} if axes == 4 else {}
+    rtl, model = run_both(random_scenario(2000 + seed, n, axes=axes), n, registered=True,
+                          name=f"random_reg{axes}_{seed}", **kw)
+    compare(rtl, model, axes=axes)
 
 
 @pytest.mark.parametrize("seed", range(3))
