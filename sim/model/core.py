@@ -208,8 +208,8 @@ class CoreModel(RegisterSide):
                 feed.append((("inhibit_neg", a), out["inhibit_neg"] >> a & 1))
             for key, v in feed:
                 if self._dp_levels.get(key, 0) != v:
-                    # kill / stop_request and the inhibits pass one register in the top
-                    # (hdl.top): from c + 1
+                    # kill / stop_request and the inhibits pass one register (the top
+                    # builds its datapath with registered_inputs): from c + 1
                     dp.set_level(c + 1, key[0], v, key[1])
                     self._dp_levels[key] = v
         fifo_low = int(dp.fifo_level() < b.field("FIFO_LOW_WATER", "records"))

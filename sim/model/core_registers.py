@@ -40,7 +40,7 @@ class RegisterSide:
             dp.push_word(e, word)
         elif name == "CTRL":
             for bit, s in enumerate(("start", "stop", "abort")):
-                if word >> bit & 1:  # abort passes one more register (hdl/top.py)
+                if word >> bit & 1:  # abort passes one more register (registered_inputs)
                     dp.strobe(e + 1 if s == "abort" else e, s)
         elif name == "WDT_KICK":
             self._wdt.event(e, kick=True)
