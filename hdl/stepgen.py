@@ -241,15 +241,23 @@ class StepGen(wiring.Component):
         due_pos, due_cmd = Signal(), Signal()
         m.d.comb += [due_pos.eq(cmd_u != self.pos.as_unsigned()),
                      due_cmd.eq(cmd_u != cmd.as_unsigned())]
+        # The choice, with due and back (this cycle's flip-flops) as its last selects: for
+        # each side the pending step can be on, what the side's drop or rise would leave, from
+        # values made before them (a rise toward + has dir = 1, toward - dir = 0, so the side
+        # names the rise's direction).
+        nxt = {}
+        for name, keep, up, dn, cmd_c in (("due", due_keep, due_up, due_dn, due_cmd),
+                                          ("back", d[_P - 1], back_up, back_dn, d_cmd[_P - 1])):
+            side_p, side_n = Signal(name=f"{name}_side_p"), Signal(name=f"{name}_side_n")
+            m.d.comb += [
+                side_p.eq(Mux(self.inhibit_pos, cmd_c, Mux(rise_p, up, keep))),
+                side_n.eq(Mux(self.inhibit_neg, cmd_c, Mux(rise_n, dn, keep))),
+            ]
+            nxt[name] = Mux(due, Mux(back, side_n, side_p), keep)
         with m.If(self.block):
             m.d.sync += [due.eq(due_pos), back.eq(d_pos[_P - 1])]
-        with m.Elif(upd & reset_to):  # a drop
-            m.d.sync += [due.eq(due_cmd), back.eq(d_cmd[_P - 1])]
-        with m.Elif(upd):  # a rise toward dir
-            m.d.sync += [due.eq(Mux(self.dir, due_up, due_dn)),
-                         back.eq(Mux(self.dir, back_up, back_dn))]
         with m.Else():
-            m.d.sync += [due.eq(due_keep), back.eq(d[_P - 1])]
+            m.d.sync += [due.eq(nxt["due"]), back.eq(nxt["back"])]
 
         # counted down from t (> 1 here), a timer reads 0 next iff t == 2
         with m.If(rise):
