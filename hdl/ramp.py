@@ -173,9 +173,10 @@ class RampPipeline(wiring.Component):
     2     direction ``neg``, distance ``r = |target - v|`` (kept inverted), ``ms = ±a``
           toward the target
     3     ``up = ms + J``, ``dn = ms - J``, ``bm = brake + ms``; ``r`` against ``A``, ``J``, 0;
-          the tests ``r >= bm`` (hold) and ``dn >= r``, each a three-operand sum
+          the tests ``r >= bm`` (hold) and ``dn >= r``, each a three-operand sum, and
+          ``q = bm - r - 1`` (that is ``-d - 1`` with ``d = r - bm``) for the raise test
     4     every branch of the rule but "raise" resolved (its step amount, new ``a`` and
-          ``brake``, snap); ``d = r - bm`` and ``up <= A`` for the raise test
+          ``brake``, snap); ``up <= A`` for the raise test
     5     raise or not (``d >= up``, i.e. ``r >= up + brake + ms``) picks the result; amount
           and new ``a`` in one's complement when ``neg``
     6     ``vel_next = v ± amount``, ``a_next = ±m``, ``brake_next``, ``vel_next_zero``

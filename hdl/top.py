@@ -172,9 +172,9 @@ class MotionCore(wiring.Component):
         # c + 1 (no rise after c + 1): 3 cycles after the synchronised E-stop with the minimum
         # debounce, the enables still drop in cycle c. The limit inhibits take the same
         # register (a switch read in cycle c admits no rise toward it after c + 1);
-        # AXIS_STATUS shows them unregistered. So does the host's abort (CTRL.ABORT acts from
-        # the second cycle after its write strobe, not the first): the bank's strobe
-        # flip-flop sits far from the step generators it blocks.
+        # AXIS_STATUS shows them unregistered. The host's abort takes the same register
+        # (CTRL.ABORT acts from the second cycle after its write strobe, not the first): the
+        # bank's strobe flip-flop sits far from the step generators it blocks.
         ctrl = bank.ctrl
         m.d.comb += [
             dp.word_data.eq(bank.seg_data.word), dp.word_stb.eq(bank.seg_data.stb),
