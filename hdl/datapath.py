@@ -30,9 +30,11 @@ Cycle rules (the golden model ``sim.model.datapath`` implements exactly these)
 - Ramp sequence: one pipelined ramp unit is time-shared. A tick in Jog or Stop feeds axis 0's
   operands (velocity, target, limits, S-curve state) in the tick cycle and axis ``i``'s in
   cycle ``tick + i``; axis ``i``'s new velocity is written at the end of cycle
-  ``tick + i + RAMP_LATENCY`` (6). The mode (jog or stop) travels with each axis; the
-  decision to go Idle is taken in the cycle the last axis lands. A record left running into
-  Stop does not advance any more.
+  ``tick + i + RAMP_LATENCY`` (6). The mode (jog or stop) is the state's in the cycle the
+  axis enters and travels with it, so a stop that begins during a Jog sequence ramps the axes
+  still to come at their ``stop_decel`` from that tick on; the decision to go Idle is taken
+  in the cycle the last axis lands. A record left running into Stop does not advance any
+  more.
 - Jog: each axis ramps toward its target (jog accel, jerk); when every axis ends its step at
   velocity 0 with all targets 0 (and no ``jog_start`` in that cycle) → Idle. ``jog_stop[i]``
   sets the target to 0.
@@ -309,9 +311,11 @@ class MotionDatapath(wiring.Component):
 
         # ramp sequencer: a Jog/Stop tick feeds axis 0 into the ramp pipeline in the tick cycle,
         # axis i i cycles later; its result lands RAMP_LATENCY cycles after it entered. The mode
-        # (jog or stop) travels with each axis; Idle is decided when the last axis lands.
+        # (jog or stop) is the state's in the cycle an axis enters, and travels with it; Idle
+        # is decided when the last axis lands. A stop that begins while a Jog sequence is in
+        # flight therefore feeds the axes still to come in stop mode: they must not ramp to
+        # the just-cleared targets at their jog accel (0 = no limit would stop them dead).
         seq = Signal(range(max(n, 2)))  # next axis to enter, 0 = none pending
-        seq_stop = Signal()
         seq_zero = Signal()
         ra = [Signal(signed(RAMP_W), name=f"ramp_a{i}") for i in range(n)]
         rb = [Signal(RAMP_W, name=f"ramp_brake{i}") for i in range(n)]
@@ -321,12 +325,13 @@ class MotionDatapath(wiring.Component):
         cur = Signal(range(max(n, 2)))
         ramp_clear = Signal()
         # seq is 0 in every tick cycle (a sequence ends within its tick), so the axis select
-        # is seq alone and only the mode depends on the state
-        m.d.comb += cur.eq(seq)
+        # is seq alone. Stop is left only when the last axis lands (after the sequence) or by
+        # a kill / abort (which ends the sequence), so a sequence never runs Stop -> Jog.
+        m.d.comb += [cur.eq(seq), ramp_stop.eq(state == State.STOP)]
         with m.If(tick & ((state == State.JOG) | (state == State.STOP))):
-            m.d.comb += [ramp_on.eq(1), ramp_stop.eq(state == State.STOP)]
+            m.d.comb += ramp_on.eq(1)
         with m.Elif(seq != 0):
-            m.d.comb += [ramp_on.eq(1), ramp_stop.eq(seq_stop)]
+            m.d.comb += ramp_on.eq(1)
         m.d.comb += [rp.in_valid.eq(ramp_on), rp.in_stop.eq(ramp_stop), rp.in_axis.eq(cur),
                      rp.flush.eq(blk)]
         sel_target = Signal(signed(VEL_ACC.width))
@@ -357,7 +362,7 @@ class MotionDatapath(wiring.Component):
             m.d.comb += [rp.target.eq(sel_target), rp.accel.eq(sel_accel << 6),
                          rp.jerk.eq(sel_jerk)]
         with m.If(ramp_on):
-            m.d.sync += [seq.eq(Mux(cur == n - 1, 0, cur + 1)), seq_stop.eq(ramp_stop)]
+            m.d.sync += seq.eq(Mux(cur == n - 1, 0, cur + 1))
         # results landing. A result that lands in a kill / abort cycle (the pipeline's flush
         # clears the stages, not the output) changes nothing visible: zero_vel wins over
         # set_vel, the S-curve state is cleared by blk_d before the next read (seq is 0, the

@@ -256,6 +256,42 @@ def test_jog_trapezoid_and_scurve_inhibit():
     assert len(rtl["rises"][0]) > 20 and len(rtl["rises"][1]) > 20
 
 
+#: Stop moments around a tick (tick cycle = phase T - 1): the ramp feeds axis i in cycle
+#: tick + i, so phases 0 .. AXES - 2 start the stop while a jog sequence is in flight.
+STOP_PHASES = [31, 0, 1, 2, 3, 4]
+
+
+@pytest.mark.parametrize("phase", [*STOP_PHASES, *(pytest.param(p, marks=pytest.mark.slow)
+                                                   for p in range(5, 31))])
+@pytest.mark.parametrize("jog_accel", [0.0, 1.0])
+def test_stop_during_jog_at_every_tick_phase(phase, jog_accel):
+    """Four axes jog at +-3 steps/tick (jog accel 0 = no limit, or 1.0, four times the stop
+    decel); a stop request lands at ``phase`` of the tick. Every axis must decelerate at its
+    stop decel (0.25 steps/tick²), whatever the phase: from 3 steps/tick that is 16.5 ± 3
+    steps, not an immediate stop (and not the jog accel) for the axes the ramp has not yet
+    fed in that tick. RTL and model agree on every edge."""
+    axes, tick_log2, v, decel = 4, 5, 3.0, 0.25
+    script: dict = {}
+    setup_inputs(script, axes=axes)
+    for a in range(axes):
+        script[0] += [("param", "jog_vel", D1.to_int(v if a % 2 else -v), a),
+                      ("param", "jog_accel", D2.to_int(jog_accel), a),
+                      ("param", "stop_decel", D2.to_int(decel), a)]
+    script.setdefault(5, []).append(("strobe", "jog_start", (1 << axes) - 1))
+    t_stop = 6 * 32 + phase
+    script.setdefault(t_stop, []).append(("level", "stop_request", 1))
+    rtl, model = run_both(script, t_stop + 20 * 32, axes=axes, tick_log2=tick_log2,
+                          name=f"stop_phase{phase}")
+    compare(rtl, model, axes=axes)
+    want = sum(v - decel * k for k in range(1, int(v / decel)))  # 2.75 + 2.5 + ... + 0.25
+    for a in range(axes):
+        after = [c for c in rtl["rises"][a] if c > t_stop + 2]
+        assert want - 2 <= len(after) <= want + v + 2, (
+            f"axis {a}: {len(after)} steps after a stop at tick phase {phase}, expected "
+            f"{want} to {want + v} (decel {decel} steps/tick²)")
+    assert rtl["state"] == State.IDLE and not any(rtl["vel"]), (rtl["state"], rtl["vel"])
+
+
 def limit_push_script(pressed: bool) -> dict:
     """Both axes jog at +2 steps/tick for 20 ticks, into a pressed max limit if ``pressed``;
     jog_stop; axis 0's switch opens at cycle 900 (axis 1's stays pressed); from 1301 both jog

@@ -93,7 +93,7 @@ class DatapathModel(QuietMixin, ControlMixin):
         # control registers
         self.state = State.IDLE
         self._bad_j: int | None = None
-        self._seq, self._seq_stop, self._seq_zero = 0, False, False
+        self._seq, self._seq_zero = 0, False
         # ramp results in flight: (landing cycle, axis, stop mode, vel, a, brake)
         self._ramp_pending: list[tuple[int, int, bool, int, int, int]] = []
         self._cursor = 0

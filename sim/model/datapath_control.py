@@ -261,7 +261,9 @@ class ControlMixin:
                 if isinstance(tr.pieces[-1], RecPiece):
                     tr.add(LinPiece(x + 1, self._acc_after(a, x), tr.vel_at(x)))
         elif self._seq:
-            stop, cur = self._seq_stop, self._seq
+            # the mode is the state's in the cycle the axis enters: a stop that began during a
+            # Jog sequence feeds the axes still to come in stop mode
+            stop, cur = st == State.STOP, self._seq
         else:
             cur = None
         if cur is not None:
@@ -274,7 +276,6 @@ class ControlMixin:
                                 self._p("jog_jerk", cur, x), self.ra[cur], self.rb[cur])
             self._ramp_pending.append((x + RAMP_LATENCY, cur, stop, *res))
             self._seq = 0 if cur == self.axes - 1 else cur + 1
-            self._seq_stop = stop
         if not self._ramp_pending or self._ramp_pending[0][0] != x:
             return None
         _, axis, stop, v2, ra, rb = self._ramp_pending.pop(0)
