@@ -16,11 +16,12 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/packmotion demo --out build/demo
 
+# -n auto: one pytest-xdist worker per core (every co-simulation builds in its own folder)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist worksteal
 
 test-long: $(STAMP)
-	$(BIN)/python -m pytest -q --run-slow
+	$(BIN)/python -m pytest -q -n auto --dist worksteal --run-slow
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -2,16 +2,36 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import pytest
+
 from hdl.top import MotionCore
 from sim.fabric import COSIM
 from sim.runner import BUILD_ROOT, run_cocotb
 
+#: The cocotb tests of ``cocotb_tests.system_tb``, one pytest test (and build) each, so that
+#: ``pytest -n`` runs them side by side.
+SYSTEM_CASES = ["shortened_paper_job_end_to_end", "work_cycle_with_sensor_and_gripper",
+                "z_overtravel_trips_its_limit_switch"]
 
-def test_system() -> None:
+
+@pytest.mark.parametrize("case", SYSTEM_CASES)
+def test_system(case: str) -> None:
     core = MotionCore(**COSIM.core_params())
-    run_cocotb("system", core, "cocotb_tests.system_tb", toplevel="motion_core",
-               hdl_clock_ns=COSIM.period_ns,
-               extra_env={"PM_SYSTEM_OUT": str(BUILD_ROOT / "system" / "out")})
+    run_cocotb(f"system_{case}", core, "cocotb_tests.system_tb", toplevel="motion_core",
+               hdl_clock_ns=COSIM.period_ns, testcase=case,
+               extra_env={"PM_SYSTEM_OUT": str(BUILD_ROOT / f"system_{case}" / "out")})
+
+
+def test_system_cases_listed() -> None:
+    """Every cocotb test of the system testbench is in ``SYSTEM_CASES`` (none left unrun)."""
+    import ast
+
+    tree = ast.parse((Path(__file__).parent / "system_tb.py").read_text())
+    found = [f.name for f in tree.body if isinstance(f, ast.AsyncFunctionDef)
+             and any(ast.unparse(d) == "cocotb.test()" for d in f.decorator_list)]
+    assert found == SYSTEM_CASES, found
 
 
 def test_paper_case_rtl_matches_model_edge_for_edge() -> None:
