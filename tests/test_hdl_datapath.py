@@ -257,7 +257,8 @@ def test_jog_trapezoid_and_scurve_inhibit():
 
 
 #: Stop moments around a tick (tick cycle = phase T - 1): the ramp feeds axis i in cycle
-#: tick + i, so phases 0 .. AXES - 2 start the stop while a jog sequence is in flight.
+#: tick + i, so a stop at phases T - 1 .. AXES - 3 (31, 0, 1) lands while a jog sequence still
+#: has axes to feed; 2 .. 4 are just after it.
 STOP_PHASES = [31, 0, 1, 2, 3, 4]
 
 
@@ -267,9 +268,10 @@ STOP_PHASES = [31, 0, 1, 2, 3, 4]
 def test_stop_during_jog_at_every_tick_phase(phase, jog_accel):
     """Four axes jog at +-3 steps/tick (jog accel 0 = no limit, or 1.0, four times the stop
     decel); a stop request lands at ``phase`` of the tick. Every axis must decelerate at its
-    stop decel (0.25 steps/tick²), whatever the phase: from 3 steps/tick that is 16.5 ± 3
-    steps, not an immediate stop (and not the jog accel) for the axes the ramp has not yet
-    fed in that tick. RTL and model agree on every edge."""
+    stop decel (0.25 steps/tick²), whatever the phase: from 3 steps/tick that is 16.5 steps
+    once the deceleration starts, plus up to one tick at 3 steps/tick before it does, ± 2 for
+    the phase accumulators. Not an immediate stop, and not the jog accel, for the axes the
+    ramp has not yet fed in that tick. RTL and model agree on every edge."""
     axes, tick_log2, v, decel = 4, 5, 3.0, 0.25
     script: dict = {}
     setup_inputs(script, axes=axes)

@@ -253,7 +253,7 @@ class ControlMixin:
         i in cycle tick + i; its result lands RAMP_LATENCY cycles later. Returns the landing
         axis' (stop mode, last axis, all velocities so far zero), or None."""
         if tick and st in (State.JOG, State.STOP):
-            stop, cur = st == State.STOP, 0
+            cur = 0
             # a record left running into Stop no longer advances at ticks: freeze its current
             # velocity until the ramp's result lands
             for a in range(self.axes):
@@ -261,12 +261,13 @@ class ControlMixin:
                 if isinstance(tr.pieces[-1], RecPiece):
                     tr.add(LinPiece(x + 1, self._acc_after(a, x), tr.vel_at(x)))
         elif self._seq:
-            # the mode is the state's in the cycle the axis enters: a stop that began during a
-            # Jog sequence feeds the axes still to come in stop mode
-            stop, cur = st == State.STOP, self._seq
+            cur = self._seq
         else:
             cur = None
         if cur is not None:
+            # the mode is the state's in the cycle the axis enters: a stop that began during a
+            # Jog sequence feeds the axes still to come in stop mode
+            stop = st == State.STOP
             vel = self.tracks[cur].vel_at(x)
             if stop:
                 res = ramp_tick(vel, 0, self._p("stop_decel", cur, x) << 6, 0,
