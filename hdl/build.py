@@ -16,12 +16,13 @@ from .top import MotionCore
 
 __all__ = ["HARDWARE", "ICE40", "ICE40_1AXIS", "generate", "main"]
 
-HARDWARE = {"clk_hz": 50_000_000, "tick_log2": 10, "axes": 4, "fifo_depth": 256}
+HARDWARE = {"clk_hz": 50_000_000, "tick_log2": 10, "axes": 4, "fifo_depth": 256, "area_first": 0}
 """Parameters of the hardware build (the ECP5 figures of ``python -m sim.synth``)."""
 
-ICE40 = {**HARDWARE, "fifo_depth": 64}
+ICE40 = {**HARDWARE, "fifo_depth": 64, "area_first": 1}
 """Parameters of the iCE40 HX8K build: a 64-record segment FIFO (8 of the 32 SB_RAM40_4K
-instead of all 32), the rest as :data:`HARDWARE`."""
+instead of all 32) and the area-first blocks (same cycle behaviour, fewer logic cells), the
+rest as :data:`HARDWARE`."""
 
 ICE40_1AXIS = {**ICE40, "axes": 1}
 """:data:`ICE40` with one axis: how much of the core an HX8K holds (the 4-axis build does not

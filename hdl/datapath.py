@@ -72,6 +72,7 @@ from .magnitude import beyond
 from .ramp import RAMP_LATENCY, RAMP_W, RampPipeline
 from .segment_fifo import SegmentFifo
 from .stepgen import StepGen
+from .stepgen_area import AreaStepGen
 
 __all__ = ["FLAG_BAD_VALUE", "FLAG_OVERFLOW", "FLAG_TIMING_WAIT", "FLAG_UNDERRUN",
            "MotionDatapath", "State"]
@@ -102,6 +103,9 @@ class MotionDatapath(wiring.Component):
         whose interlocks and bus sit a register away from the step generators). The step
         generators' block then comes from a flip-flop of its own, prepared from the
         unregistered inputs.
+    area_first : bool
+        Build the area-first blocks (:class:`hdl.stepgen_area.AreaStepGen`): the same cycle
+        rules in fewer logic cells, for the iCE40 build (default: the timing-first blocks).
 
     Members
     -------
@@ -154,7 +158,7 @@ class MotionDatapath(wiring.Component):
     """
 
     def __init__(self, axes: int = 4, tick_log2: int = 10, fifo_depth: int = 256,
-                 registered_inputs: bool = False) -> None:
+                 registered_inputs: bool = False, area_first: bool = False) -> None:
         if not isinstance(tick_log2, int) or not min_tick_log2(axes) <= tick_log2 <= 16:
             raise ValueError(
                 f"tick_log2 must be an integer in {min_tick_log2(axes)}..16 for {axes} axes, "
@@ -162,6 +166,7 @@ class MotionDatapath(wiring.Component):
             )
         self.axes, self.tick_log2, self.fifo_depth = axes, tick_log2, fifo_depth
         self.registered_inputs = registered_inputs
+        self.area_first = bool(area_first)
         assert (1 << tick_log2) > axes + RAMP_LATENCY  # a ramp sequence ends within its tick
         tw = STEP_TIMING.width
         super().__init__({
@@ -196,7 +201,7 @@ class MotionDatapath(wiring.Component):
         ip = [AxisInterpolator(self.tick_log2) for _ in range(n)]
         # one pipelined ramp, time-shared by the axes (2**tick_log2 > axes + RAMP_LATENCY)
         m.submodules.ramp = rp = RampPipeline()
-        sg = [StepGen() for _ in range(n)]
+        sg = [(AreaStepGen if self.area_first else StepGen)() for _ in range(n)]
         for i in range(n):
             m.submodules[f"interp{i}"] = ip[i]
             m.submodules[f"stepgen{i}"] = sg[i]

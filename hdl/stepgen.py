@@ -45,10 +45,20 @@ from amaranth.lib.wiring import In, Out
 
 from sw.formats import POSITION, STEP_TIMING
 
-__all__ = ["StepGen"]
+__all__ = ["StepGen", "stepgen_members"]
 
 _T = STEP_TIMING.width
 _P = POSITION.width
+
+
+def stepgen_members() -> dict[str, object]:
+    """The ports of a step generator (:class:`StepGen`, :class:`hdl.stepgen_area.AreaStepGen`)."""
+    return {
+        "cmd_next": In(signed(_P)),
+        "step_len": In(_T), "step_space": In(_T), "dir_setup": In(_T), "dir_hold": In(_T),
+        "inhibit_pos": In(1), "inhibit_neg": In(1), "block": In(1),
+        "step": Out(1), "dir": Out(1), "pos": Out(signed(_P)), "timing_wait": Out(1),
+    }
 
 
 class StepGen(wiring.Component):
@@ -77,20 +87,7 @@ class StepGen(wiring.Component):
 
 
     def __init__(self) -> None:
-        super().__init__({
-            "cmd_next": In(signed(POSITION.width)),
-            "step_len": In(_T),
-            "step_space": In(_T),
-            "dir_setup": In(_T),
-            "dir_hold": In(_T),
-            "inhibit_pos": In(1),
-            "inhibit_neg": In(1),
-            "block": In(1),
-            "step": Out(1),
-            "dir": Out(1),
-            "pos": Out(signed(POSITION.width)),
-            "timing_wait": Out(1),
-        })
+        super().__init__(stepgen_members())
 
     def elaborate(self, platform) -> Module:
         m = Module()

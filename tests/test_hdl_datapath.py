@@ -38,11 +38,13 @@ REGISTERED = {"kill", "abort", "stop_request", "inhibit_pos", "inhibit_neg"}
 
 
 def run_both(script: dict, n_cycles: int, *, axes=AXES, tick_log2=TICK_LOG2, depth=DEPTH,
-             name="case", registered=False):
+             name="case", registered=False, area_first=False):
     """Apply ``script`` {cycle: [actions]} to RTL and model; return both observations. With
     ``registered`` the RTL is built with ``registered_inputs`` and the model sees the
-    inputs it registers one cycle later."""
-    dut = MotionDatapath(axes, tick_log2, depth, registered_inputs=registered)
+    inputs it registers one cycle later; ``area_first`` builds the area-first blocks (the
+    same model)."""
+    dut = MotionDatapath(axes, tick_log2, depth, registered_inputs=registered,
+                         area_first=area_first)
     model = DatapathModel(axes, tick_log2, depth)
     for c in sorted(script):
         for act in script[c]:
@@ -316,17 +318,20 @@ def limit_push_script(pressed: bool) -> dict:
     return script
 
 
-def test_limit_release_after_pushing_gives_no_burst():
+@pytest.mark.parametrize("area_first", [False, True], ids=["timing", "area"])
+def test_limit_release_after_pushing_gives_no_burst(area_first):
     """Reliability finding 2: steps the command moved into a pressed switch are dropped, not
     held. The same jog without the switch emits the steps it commands (> 30); with it, 0 steps
     toward the switch before or after the release, no dir change toward it, and the move away
     starts within 4 ticks of its jog_start on both axes (held steps would first have to be
     worked off: > 30 steps of command at <= 2 steps/tick is over 15 ticks)."""
-    free, _ = run_both(limit_push_script(pressed=False), 1301, name="limit_push_free")
+    free, _ = run_both(limit_push_script(pressed=False), 1301, name="limit_push_free",
+                       area_first=area_first)
     pushed_steps = [len(r) for r in free["rises"]]
     assert min(pushed_steps) > 30, f"the jog must command > 30 steps, got {pushed_steps}"
 
-    rtl, model = run_both(limit_push_script(pressed=True), 2000, name="limit_push")
+    rtl, model = run_both(limit_push_script(pressed=True), 2000, name="limit_push",
+                          area_first=area_first)
     compare(rtl, model)
     for a in range(AXES):
         rises = rtl["rises"][a]
@@ -450,6 +455,18 @@ def test_random_control_events_registered_inputs(seed, axes):
     rtl, model = run_both(random_scenario(2000 + seed, n, axes=axes), n, registered=True,
                           name=f"random_reg{axes}_{seed}", **kw)
     compare(rtl, model, axes=axes)
+
+
+@pytest.mark.parametrize("seed", [*range(4), *(pytest.param(s, marks=pytest.mark.slow)
+                                              for s in range(4, 60))])
+def test_random_control_events_area_first(seed):
+    """The iCE40 build's datapath (area-first step generators, registered inputs, 4 axes)
+    against the same model: every edge and every status agree."""
+    n = 3000
+    rtl, model = run_both(random_scenario(3000 + seed, n, axes=4), n, registered=True,
+                          area_first=True, axes=4, tick_log2=5, depth=4,
+                          name=f"random_area_{seed}")
+    compare(rtl, model, axes=4)
 
 
 @pytest.mark.parametrize("seed", range(3))

@@ -25,8 +25,13 @@ from amaranth.back import verilog
 from amaranth.sim import Simulator
 
 from hdl.stepgen import StepGen
+from hdl.stepgen_area import AreaStepGen
 from sim.model.stepgen import StepGenModel
 from sim.runner import for_simulation
+
+# both implementations of the same cycle rules: the timing-first one (ECP5 100 MHz) and the
+# area-first one (iCE40 HX8K); every test runs on each
+IMPLS = pytest.mark.parametrize("impl", [StepGen, AreaStepGen], ids=["timing", "area"])
 
 TIMINGS = ("step_len", "step_space", "dir_setup", "dir_hold")
 LEVELS = ("inhibit_pos", "inhibit_neg", "block")
@@ -114,9 +119,9 @@ def run_reference(inp: Inputs, ref: ReferenceStepGen | None = None) -> list[tupl
     ]
 
 
-def run_rtl(inp: Inputs) -> tuple[list[tuple[int, ...]], int]:
+def run_rtl(inp: Inputs, impl: type = StepGen) -> tuple[list[tuple[int, ...]], int]:
     """Per-cycle (step, dir, pos, timing_wait), and ``pos`` after the last cycle."""
-    dut = StepGen()
+    dut = impl()
     seen: list[tuple[int, ...]] = []
     final: list[int] = []
     n = len(inp)
@@ -220,8 +225,8 @@ def intervals(trace: list[int]) -> list[tuple[int, int]]:
     return list(zip(ups, downs, strict=True))
 
 
-def check_against_references(inp: Inputs, label: str) -> None:
-    rtl, rtl_pos = run_rtl(inp)
+def check_against_references(inp: Inputs, label: str, impl: type) -> None:
+    rtl, rtl_pos = run_rtl(inp, impl)
     ref = run_reference(inp)
     bad = first_mismatch(rtl, ref)
     assert bad is None, (
@@ -249,8 +254,9 @@ def check_against_references(inp: Inputs, label: str) -> None:
     assert rtl_pos == model.pos, f"{label}: RTL final pos {rtl_pos}, model {model.pos}"
 
 
+@IMPLS
 @pytest.mark.parametrize("seed", range(8))
-def test_random_sequences_match_docstring_reference_and_model(seed):
+def test_random_sequences_match_docstring_reference_and_model(seed, impl):
     inp = random_inputs(seed, 6000)
     state = ReferenceStepGen()
     ref = run_reference(inp, state)
@@ -261,10 +267,11 @@ def test_random_sequences_match_docstring_reference_and_model(seed):
     assert rises > 300 and dir_flips > 40 and waits > 100 and state.drops > 20, (
         f"seed {seed}: weak sequence: {rises} rises, {dir_flips} dir flips, {waits} wait "
         f"cycles, {state.drops} drops")
-    check_against_references(inp, f"seed {seed}")
+    check_against_references(inp, f"seed {seed}", impl)
 
 
-def test_inputs_changing_every_cycle():
+@IMPLS
+def test_inputs_changing_every_cycle(impl):
     """Every input random every cycle: the generator must still agree with both references."""
     rng = random.Random(99)
     n = 1500
@@ -275,10 +282,11 @@ def test_inputs_changing_every_cycle():
                     rng.randrange(4) for _ in range(n)] for k in TIMINGS},
         level={k: [int(rng.random() < 0.3) for _ in range(n)] for k in LEVELS},
     ).from_reset()
-    check_against_references(inp, "all inputs random")
+    check_against_references(inp, "all inputs random", impl)
 
 
-def test_full_range_timing_values():
+@IMPLS
+def test_full_range_timing_values(impl):
     """Large step timings (up to 65535, 0 acts as 1) with a command that keeps moving."""
     n = 700
     rng = random.Random(5)
@@ -289,7 +297,7 @@ def test_full_range_timing_values():
     )
     inp.timing["step_len"] = [0] * 300 + [37] * (n - 300)
     inp = inp.from_reset()
-    check_against_references(inp, "large timings")
+    check_against_references(inp, "large timings", impl)
 
 
 _TB = """
@@ -325,13 +333,14 @@ endmodule
 
 
 @pytest.mark.skipif(shutil.which("iverilog") is None, reason="Icarus Verilog not installed")
-def test_generated_verilog_matches_reference(tmp_path):
+@IMPLS
+def test_generated_verilog_matches_reference(tmp_path, impl):
     """The Verilog the core is built from (Icarus), not only the Amaranth simulation: the two
     can disagree, e.g. on the extension of a signed operand in a wider sum."""
     inp = random_inputs(11, 6000)
     n = len(inp)
     # as every simulation build: sim.runner.for_simulation wakes Yosys' always @* blocks at 0
-    text = verilog.convert(StepGen(), name="stepgen", emit_src=False)
+    text = verilog.convert(impl(), name="stepgen", emit_src=False)
     (tmp_path / "stepgen.v").write_text(for_simulation(text))
     (tmp_path / "tb.v").write_text(_TB.replace("N - 1", str(n - 1)).replace("< N", f"< {n}"))
     rows = []
