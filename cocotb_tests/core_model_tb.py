@@ -39,6 +39,7 @@ from sw.regmap import REGMAP
 CLK_HZ = int(os.environ.get("PM_CLK_HZ", "1000000"))
 TICK_LOG2 = int(os.environ.get("PM_TICK_LOG2", "6"))
 FIFO_DEPTH = int(os.environ.get("PM_FIFO_DEPTH", "32"))
+AREA_FIRST = int(os.environ.get("PM_AREA_FIRST", "0"))  # the RTL's MotionCore(area_first=)
 N_SEG = int(os.environ.get("PM_N_SEGMENTS", "200"))
 SEED = int(os.environ.get("PM_SEED", "1"))
 JUMPS = os.environ.get("PM_JUMPS", "0") == "1"
@@ -151,7 +152,7 @@ class TB:
 
 def replay(session: Session, end_cycle: int) -> tuple[CoreModel, list[str]]:
     """The same transactions and pin changes into the model; mismatching answers."""
-    core = CoreModel(CLK_HZ, TICK_LOG2, AXES, FIFO_DEPTH)
+    core = CoreModel(CLK_HZ, TICK_LOG2, AXES, FIFO_DEPTH, area_first=AREA_FIRST)
     events: list[tuple[int, int, object]] = [(c, 0, (n, v)) for c, n, v in session.pins]
     events += [(t.cycle, 1, t) for t in session.txs]
     events.sort(key=lambda e: (e[0], e[1]))

@@ -16,7 +16,7 @@ SETTINGS = [
     # clk_hz, tick_log2, fifo_depth, segments, position jumps (pulse-timing waits), area_first
     (1_000_000, 6, 32, 200, False, 0),
     (1_000_000, 5, 16, 200, True, 0),
-    (1_000_000, 5, 16, 200, True, 1),
+    (1_000_000, 7, 16, 100, True, 1),  # 2**7 > 4 axes * 16 sequential ramp cycles
 ]
 
 
@@ -28,7 +28,7 @@ def _run(name: str, clk_hz: int, tick_log2: int, fifo_depth: int, env: dict[str,
     run_cocotb(
         name, core, "cocotb_tests.core_model_tb", hdl_clock_ns=round(1e9 / clk_hz),
         extra_env={"PM_CLK_HZ": str(clk_hz), "PM_TICK_LOG2": str(tick_log2),
-                   "PM_FIFO_DEPTH": str(fifo_depth), **env},
+                   "PM_FIFO_DEPTH": str(fifo_depth), "PM_AREA_FIRST": str(area_first), **env},
         **kwargs,
     )
 

@@ -14,7 +14,7 @@ from amaranth.back import verilog
 
 from .top import MotionCore
 
-__all__ = ["HARDWARE", "ICE40", "ICE40_1AXIS", "generate", "main"]
+__all__ = ["HARDWARE", "ICE40", "ICE40_1AXIS", "ICE40_2AXIS", "generate", "main"]
 
 HARDWARE = {"clk_hz": 50_000_000, "tick_log2": 10, "axes": 4, "fifo_depth": 256, "area_first": 0}
 """Parameters of the hardware build (the ECP5 figures of ``python -m sim.synth``)."""
@@ -24,9 +24,12 @@ ICE40 = {**HARDWARE, "fifo_depth": 64, "area_first": 1}
 instead of all 32) and the area-first blocks (same cycle behaviour, fewer logic cells), the
 rest as :data:`HARDWARE`."""
 
+ICE40_2AXIS = {**ICE40, "axes": 2}
+""":data:`ICE40` with two axes: how much of the core an HX8K holds (the 4-axis build does not
+fit it; ``python -m sim.synth`` reports every axis count)."""
+
 ICE40_1AXIS = {**ICE40, "axes": 1}
-""":data:`ICE40` with one axis: how much of the core an HX8K holds (the 4-axis build does not
-fit it; ``python -m sim.synth`` reports both)."""
+""":data:`ICE40` with one axis."""
 
 
 def generate(out: Path, name: str = "motion_core", **params: int) -> Path:

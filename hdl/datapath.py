@@ -34,7 +34,8 @@ Cycle rules (the golden model ``sim.model.datapath`` implements exactly these)
   axis enters and travels with it, so a stop that begins during a Jog sequence ramps the axes
   still to come at their ``stop_decel`` from that tick on; the decision to go Idle is taken
   in the cycle the last axis lands. A record left running into Stop does not advance any
-  more.
+  more. On the area-first build (``area_first``) the unit is sequential: axis ``i`` enters in
+  cycle ``tick + 16 i`` and lands 16 cycles later (``SEQ_RAMP_LATENCY``), the rest as here.
 - Jog: each axis ramps toward its target (jog accel, jerk); when every axis ends its step at
   velocity 0 with all targets 0 (and no ``jog_start`` in that cycle) → Idle. ``jog_stop[i]``
   sets the target to 0.
@@ -49,8 +50,9 @@ the internal ``VEL_ACC`` scale.
 
 from __future__ import annotations
 
-from amaranth import Module, Mux, Signal, Value, signed
+from amaranth import Cat, Module, Mux, Signal, Value, signed
 from amaranth.lib import wiring
+from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from sw.formats import (
@@ -70,6 +72,7 @@ from sw.formats import (
 from .interpolator import AxisInterpolator
 from .magnitude import beyond
 from .ramp import RAMP_LATENCY, RAMP_W, RampPipeline
+from .ramp_seq import SEQ_RAMP_LATENCY, SeqRamp
 from .segment_fifo import SegmentFifo
 from .stepgen import StepGen
 from .stepgen_area import AreaStepGen
@@ -104,8 +107,12 @@ class MotionDatapath(wiring.Component):
         generators' block then comes from a flip-flop of its own, prepared from the
         unregistered inputs.
     area_first : bool
-        Build the area-first blocks (:class:`hdl.stepgen_area.AreaStepGen`): the same cycle
-        rules in fewer logic cells, for the iCE40 build (default: the timing-first blocks).
+        Build the area-first blocks, for the iCE40 build (default: the timing-first ones):
+        :class:`hdl.stepgen_area.AreaStepGen` (the same cycle rules in fewer logic cells) and
+        the sequential ramp :class:`hdl.ramp_seq.SeqRamp`, which changes one rule: axis ``i``
+        enters the ramp in cycle ``tick + SEQ_RAMP_LATENCY * i`` and its result lands
+        ``SEQ_RAMP_LATENCY`` (16) cycles later. ``2**tick_log2`` must exceed
+        ``axes * SEQ_RAMP_LATENCY``.
 
     Members
     -------
@@ -167,6 +174,12 @@ class MotionDatapath(wiring.Component):
         self.axes, self.tick_log2, self.fifo_depth = axes, tick_log2, fifo_depth
         self.registered_inputs = registered_inputs
         self.area_first = bool(area_first)
+        if self.area_first and (1 << tick_log2) <= axes * SEQ_RAMP_LATENCY:
+            # the sequential ramp takes SEQ_RAMP_LATENCY cycles per axis, within one tick
+            raise ValueError(
+                f"tick_log2 must be at least {(axes * SEQ_RAMP_LATENCY).bit_length()} for "
+                f"{axes} axes on the area-first build (2**tick_log2 > {axes} * "
+                f"{SEQ_RAMP_LATENCY} ramp cycles), not {tick_log2!r}")
         assert (1 << tick_log2) > axes + RAMP_LATENCY  # a ramp sequence ends within its tick
         tw = STEP_TIMING.width
         super().__init__({
@@ -199,8 +212,9 @@ class MotionDatapath(wiring.Component):
         n = self.axes
         m.submodules.fifo = fifo = SegmentFifo(n, self.fifo_depth)
         ip = [AxisInterpolator(self.tick_log2) for _ in range(n)]
-        # one pipelined ramp, time-shared by the axes (2**tick_log2 > axes + RAMP_LATENCY)
-        m.submodules.ramp = rp = RampPipeline()
+        # one pipelined ramp, time-shared by the axes (2**tick_log2 > axes + RAMP_LATENCY);
+        # area-first: one sequential ramp, an axis every SEQ_RAMP_LATENCY cycles
+        m.submodules.ramp = rp = SeqRamp() if self.area_first else RampPipeline()
         sg = [(AreaStepGen if self.area_first else StepGen)() for _ in range(n)]
         for i in range(n):
             m.submodules[f"interp{i}"] = ip[i]
@@ -285,7 +299,12 @@ class MotionDatapath(wiring.Component):
         for i in range(n):
             vm = self.vmax[i]
             vel_next_q = Signal.like(ip[i].vel_next, name=f"vel_next_q{i}")
-            m.d.sync += vel_next_q.eq(ip[i].vel_next)
+            if self.area_first:
+                # no extra register: in Run vel + d2 changes only at ticks (>= 32 cycles
+                # apart), so the check of the cycle before a tick sees the same sum either way
+                m.d.comb += vel_next_q.eq(ip[i].vel_next)
+            else:
+                m.d.sync += vel_next_q.eq(ip[i].vel_next)
             assert D1.frac == VELOCITY.frac == VMAX.frac
             m.d.comb += [
                 # |vel + d2| > vmax, vmax shifted to the internal scale
@@ -333,10 +352,23 @@ class MotionDatapath(wiring.Component):
         # is seq alone. Stop is left only when the last axis lands (after the sequence) or by
         # a kill / abort (which ends the sequence), so a sequence never runs Stop -> Jog.
         m.d.comb += [cur.eq(seq), ramp_stop.eq(state == State.STOP)]
-        with m.If(tick & ((state == State.JOG) | (state == State.STOP))):
-            m.d.comb += ramp_on.eq(1)
-        with m.Elif(seq != 0):
-            m.d.comb += ramp_on.eq(1)
+        if self.area_first:
+            # the next axis enters SEQ_RAMP_LATENCY cycles after the one before (gap counts
+            # the cycles still to wait), the cycle its result lands
+            gap = Signal(range(SEQ_RAMP_LATENCY))
+            with m.If(tick & ((state == State.JOG) | (state == State.STOP))):
+                m.d.comb += ramp_on.eq(1)
+            with m.Elif((seq != 0) & (gap == 0)):
+                m.d.comb += ramp_on.eq(1)
+            with m.If(ramp_on):
+                m.d.sync += gap.eq(SEQ_RAMP_LATENCY - 1)
+            with m.Elif(gap != 0):
+                m.d.sync += gap.eq(gap - 1)
+        else:
+            with m.If(tick & ((state == State.JOG) | (state == State.STOP))):
+                m.d.comb += ramp_on.eq(1)
+            with m.Elif(seq != 0):
+                m.d.comb += ramp_on.eq(1)
         m.d.comb += [rp.in_valid.eq(ramp_on), rp.in_stop.eq(ramp_stop), rp.in_axis.eq(cur),
                      rp.flush.eq(blk)]
         sel_target = Signal(signed(VEL_ACC.width))
@@ -356,11 +388,29 @@ class MotionDatapath(wiring.Component):
         t_en = [Signal(name=f"target_en{i}") for i in range(n)]
         m.d.comb += [a_en[i].eq((cur == i) & r_on[i]) for i in range(n)]
         m.d.comb += [t_en[i].eq((cur == i) & t_on[i]) for i in range(n)]
-        m.d.comb += [
-            rp.a.eq(_and_or([(a_en[i], ra[i]) for i in range(n)])),
-            rp.brake.eq(_and_or([(a_en[i], rb[i]) for i in range(n)])),
-            sel_target.eq(_and_or([(t_en[i], target[i]) for i in range(n)])),
-        ]
+        if self.area_first:
+            m.d.comb += sel_target.eq(_and_or([(t_en[i], target[i]) for i in range(n)]))
+            # the S-curve state in block RAM (one word per axis), read every cycle at seq, the
+            # next axis to enter: the word is there in the cycle it enters (a landing writes
+            # its own axis, which is read again only a tick later)
+            # (a few words: Yosys would build it from flip-flops unless told to use a block)
+            m.submodules.ramp_state = st_mem = Memory(shape=2 * RAMP_W, depth=max(n, 2),
+                                                      init=[], attrs={"ram_style": "block"})
+            st_rd, st_wr = st_mem.read_port(), st_mem.write_port()
+            st_on = Signal()
+            m.d.comb += [
+                st_rd.addr.eq(seq), st_on.eq(_and_or([(cur == i, r_on[i]) for i in range(n)])),
+                rp.a.eq(Mux(st_on, st_rd.data[:RAMP_W], 0)),
+                rp.brake.eq(Mux(st_on, st_rd.data[RAMP_W:], 0)),
+                st_wr.addr.eq(rp.out_axis), st_wr.en.eq(rp.out_valid),
+                st_wr.data.eq(Cat(rp.a_next, rp.brake_next)),
+            ]
+        else:
+            m.d.comb += [
+                rp.a.eq(_and_or([(a_en[i], ra[i]) for i in range(n)])),
+                rp.brake.eq(_and_or([(a_en[i], rb[i]) for i in range(n)])),
+                sel_target.eq(_and_or([(t_en[i], target[i]) for i in range(n)])),
+            ]
         with m.If(ramp_stop):
             m.d.comb += [rp.target.eq(0), rp.accel.eq(sel_decel << 6)]
         with m.Else():
@@ -375,7 +425,10 @@ class MotionDatapath(wiring.Component):
         for i in range(n):
             with m.If(rp.out_valid & (rp.out_axis == i)):
                 m.d.comb += ip[i].set_vel.eq(1)
-                m.d.sync += [ra[i].eq(rp.a_next), rb[i].eq(rp.brake_next), r_on[i].eq(1)]
+                if self.area_first:  # the S-curve state: written to block RAM above
+                    m.d.sync += r_on[i].eq(1)
+                else:
+                    m.d.sync += [ra[i].eq(rp.a_next), rb[i].eq(rp.brake_next), r_on[i].eq(1)]
         # zero_so_far: this result and every earlier one of its sequence are 0; stop_done: the
         # last axis' stop result ends the sequence with every axis at 0. Both are registers,
         # decided from the pipeline's next-cycle tags (the stop's end flushes the FIFO, a

@@ -29,7 +29,8 @@ from amaranth.lib.wiring import In, Out
 
 from sw.formats import ACC_FRAC, ACCEL, JERK, VEL_ACC
 
-__all__ = ["RAMP_ACCEL_W", "RAMP_JERK_W", "RAMP_LATENCY", "RAMP_W", "AxisRamp", "RampPipeline"]
+__all__ = ["RAMP_ACCEL_W", "RAMP_JERK_W", "RAMP_LATENCY", "RAMP_W", "AxisRamp", "RampPipeline",
+           "ramp_unit_members"]
 
 #: Width of the ramp's internal arithmetic: room for sums of velocity-sized terms.
 RAMP_W = VEL_ACC.width + 2
@@ -41,6 +42,24 @@ RAMP_ACCEL_W = ACCEL.width + ACC_FRAC - ACCEL.frac
 #: Width of :class:`RampPipeline`'s ``jerk``: the 32-bit ``JERK`` register is already at
 #: ``ACC_FRAC``.
 RAMP_JERK_W = JERK.width + ACC_FRAC - JERK.frac
+
+
+def ramp_unit_members() -> dict[str, object]:
+    """The ports of a time-shared ramp unit (:class:`RampPipeline`,
+    :class:`hdl.ramp_seq.SeqRamp`)."""
+    return {
+        "in_valid": In(1), "in_stop": In(1), "in_axis": In(4),
+        "vel": In(signed(VEL_ACC.width)), "target": In(signed(VEL_ACC.width)),
+        "accel": In(unsigned(RAMP_ACCEL_W)), "jerk": In(unsigned(RAMP_JERK_W)),
+        "a": In(signed(RAMP_W)), "brake": In(unsigned(RAMP_W)),
+        "flush": In(1),
+        "out_valid": Out(1), "out_stop": Out(1), "out_axis": Out(4),
+        "vel_next": Out(signed(VEL_ACC.width)),
+        "a_next": Out(signed(RAMP_W)), "brake_next": Out(unsigned(RAMP_W)),
+        "vel_next_zero": Out(1),
+        "next_valid": Out(1), "next_stop": Out(1), "next_axis": Out(4),
+        "next_zero": Out(1),
+    }
 
 
 class AxisRamp(wiring.Component):
@@ -213,19 +232,7 @@ class RampPipeline(wiring.Component):
     """
 
     def __init__(self) -> None:
-        super().__init__({
-            "in_valid": In(1), "in_stop": In(1), "in_axis": In(4),
-            "vel": In(signed(VEL_ACC.width)), "target": In(signed(VEL_ACC.width)),
-            "accel": In(unsigned(RAMP_ACCEL_W)), "jerk": In(unsigned(RAMP_JERK_W)),
-            "a": In(signed(RAMP_W)), "brake": In(unsigned(RAMP_W)),
-            "flush": In(1),
-            "out_valid": Out(1), "out_stop": Out(1), "out_axis": Out(4),
-            "vel_next": Out(signed(VEL_ACC.width)),
-            "a_next": Out(signed(RAMP_W)), "brake_next": Out(unsigned(RAMP_W)),
-            "vel_next_zero": Out(1),
-            "next_valid": Out(1), "next_stop": Out(1), "next_axis": Out(4),
-            "next_zero": Out(1),
-        })
+        super().__init__(ramp_unit_members())
 
     def elaborate(self, platform) -> Module:
         m = Module()

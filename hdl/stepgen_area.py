@@ -66,22 +66,30 @@ class AreaStepGen(wiring.Component):
         due = Signal()  # diff != 0
         back = Signal()  # diff < 0: the pending step is toward -
         m.d.comb += [diff.eq(cmd - target), due.eq(cmd != target), back.eq(diff[_P - 1])]
-        inhibited = Signal()
-        drop = Signal()
-        pending = Signal()
-        dir_ok = Signal()  # dir already points where the pending step goes
+        # Everything but the compare is decided per side beforehand (``*_p``: the pending step
+        # is toward +, ``*_n``: toward -; a rise toward + needs dir = 1), so that the compare's
+        # sign bit and zero test only make a 2:1 choice and an AND.
+        ready = Signal()  # no pulse high, step space and setup over, not blocked
+        rise_p, rise_n, turn_p, turn_n = Signal(), Signal(), Signal(), Signal()
+        wait_p, wait_n = Signal(), Signal()
         m.d.comb += [
-            inhibited.eq(Mux(back, self.inhibit_neg, self.inhibit_pos)),
-            drop.eq(due & inhibited),
-            pending.eq(due & ~inhibited & ~self.block),
-            dir_ok.eq(self.dir != back),
+            ready.eq(~self.block & ~self.step & pulse_done & setup_done),
+            rise_p.eq(ready & self.dir & ~self.inhibit_pos),
+            rise_n.eq(ready & ~self.dir & ~self.inhibit_neg),
+            turn_p.eq(~self.block & ~self.step & ~self.dir & hold_done & ~self.inhibit_pos),
+            turn_n.eq(~self.block & ~self.step & self.dir & hold_done & ~self.inhibit_neg),
+            wait_p.eq(~self.block & ~self.inhibit_pos
+                      & (self.step | Mux(self.dir, ~pulse_done, ~hold_done))),
+            wait_n.eq(~self.block & ~self.inhibit_neg
+                      & (self.step | Mux(self.dir, ~hold_done, ~pulse_done))),
         ]
-        rise, turn, fall = Signal(), Signal(), Signal()
+        drop, rise, turn, fall = Signal(), Signal(), Signal(), Signal()
         m.d.comb += [
-            rise.eq(pending & ~self.step & dir_ok & pulse_done & setup_done),
-            turn.eq(pending & ~self.step & ~dir_ok & hold_done),
+            drop.eq(due & Mux(back, self.inhibit_neg, self.inhibit_pos)),
+            rise.eq(due & Mux(back, rise_n, rise_p)),
+            turn.eq(due & Mux(back, turn_n, turn_p)),
             fall.eq(self.step & pulse_done),
-            self.timing_wait.eq(pending & (self.step | Mux(dir_ok, ~pulse_done, ~hold_done))),
+            self.timing_wait.eq(due & Mux(back, wait_n, wait_p)),
         ]
 
         with m.If(self.block):

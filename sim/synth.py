@@ -12,7 +12,8 @@ Each target builds :class:`hdl.top.MotionCore` with its own parameters (``Target
   it the Verilog is generated from the current sources into ``<out>/ecp5-25f.params.v``.
 - ``ice40-hx8k``: :data:`hdl.build.ICE40` (the same with a 64-record FIFO: 8 of the 32 block RAMs
   instead of all of them), generated under ``<out>/``.
-- ``ice40-hx8k-1axis``: :data:`hdl.build.ICE40_1AXIS`, the same with one axis.
+- ``ice40-hx8k-2axis``, ``ice40-hx8k-1axis``: :data:`hdl.build.ICE40_2AXIS` and
+  :data:`hdl.build.ICE40_1AXIS`, the same with two axes and with one.
 
 ``--seeds N`` places and routes each build N times (seeds ``--seed`` onward) and prints every
 seed's Fmax with the median: placement alone moves this design's ECP5 Fmax by several MHz, so
@@ -39,7 +40,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from hdl.build import HARDWARE, ICE40, ICE40_1AXIS, generate
+from hdl.build import HARDWARE, ICE40, ICE40_1AXIS, ICE40_2AXIS, generate
 
 __all__ = ["TARGETS", "SynthResult", "Target", "synthesise"]
 
@@ -75,6 +76,8 @@ TARGETS: dict[str, Target] = {
         {"luts": 24288, "ffs": 24288, "brams": 56, "dsps": 28}, HARDWARE,
     ),
     "ice40-hx8k": _ICE40_HX8K,
+    "ice40-hx8k-2axis": replace(_ICE40_HX8K, name="ice40-hx8k-2axis", params=ICE40_2AXIS,
+                                per_module=False),
     "ice40-hx8k-1axis": replace(_ICE40_HX8K, name="ice40-hx8k-1axis", params=ICE40_1AXIS,
                                 per_module=False),
 }

@@ -45,7 +45,7 @@ def run_both(script: dict, n_cycles: int, *, axes=AXES, tick_log2=TICK_LOG2, dep
     same model)."""
     dut = MotionDatapath(axes, tick_log2, depth, registered_inputs=registered,
                          area_first=area_first)
-    model = DatapathModel(axes, tick_log2, depth)
+    model = DatapathModel(axes, tick_log2, depth, area_first=area_first)
     for c in sorted(script):
         for act in script[c]:
             kind = act[0]
@@ -185,8 +185,13 @@ def test_cubic_records_sign_changes_and_timing_waits():
     assert model.flags() & 0b0100, "expected timing waits at 5 steps/tick with 7-cycle steps"
 
 
+@pytest.mark.parametrize("area_first", [False, True], ids=["timing", "area"])
 @pytest.mark.parametrize("event", ["underrun", "stop", "abort", "kill", "bad_vmax"])
-def test_stops(event):
+def test_stops(event, area_first):
+    """Each way a program ends early; the area-first build at a 64-cycle tick (its sequential
+    ramp needs 2 * 16 cycles)."""
+    k = 6 if area_first else TICK_LOG2
+    f = (1 << k) // 32  # the cycles below are for a 32-cycle tick
     script: dict = {}
     setup_inputs(script)
     for a in range(AXES):
@@ -197,16 +202,16 @@ def test_stops(event):
     c = push(script, 0, recs)
     script.setdefault(c, []).append(("strobe", "start"))
     if event in ("stop", "abort"):
-        script.setdefault(c + 211, []).append(("strobe", event))
+        script.setdefault(c + 211 * f, []).append(("strobe", event))
     if event == "kill":
-        script.setdefault(c + 150, []).append(("level", "kill", 1))
-        script.setdefault(c + 190, []).append(("level", "kill", 0))
+        script.setdefault(c + 150 * f, []).append(("level", "kill", 1))
+        script.setdefault(c + 190 * f, []).append(("level", "kill", 0))
     # a later start must execute 0 stale segments
-    script.setdefault(2000, []).append(("strobe", "start"))
-    rtl, model = run_both(script, 2600)
+    script.setdefault(2000 * f, []).append(("strobe", "start"))
+    rtl, model = run_both(script, 2600 * f, area_first=area_first, tick_log2=k)
     compare(rtl, model)
     done_before = model.records_done
-    late = [x for a in range(AXES) for x in rtl["rises"][a] if x > 2000]
+    late = [x for a in range(AXES) for x in rtl["rises"][a] if x > 2000 * f]
     assert not late and rtl["done"] == done_before, f"stale motion after restart: {late[:4]}"
     assert model.state == State.ARMED, model.state
     flags = model.flags()
@@ -238,7 +243,12 @@ def test_bad_values_and_flag_clear():
     assert rtl["flags"] == 0, bin(rtl["flags"])
 
 
-def test_jog_trapezoid_and_scurve_inhibit():
+@pytest.mark.parametrize("area_first", [False, True], ids=["timing", "area"])
+def test_jog_trapezoid_and_scurve_inhibit(area_first):
+    """A trapezoid and an S-curve jog, an inhibit, a jog stop and a stop; the area-first build
+    at a 64-cycle tick, its cycles stretched alike."""
+    k = 6 if area_first else TICK_LOG2
+    f = (1 << k) // 32
     script: dict = {}
     setup_inputs(script)
     script[0] += [("param", "jog_vel", D1.to_int(3.0), 0),
@@ -249,11 +259,11 @@ def test_jog_trapezoid_and_scurve_inhibit():
                   ("param", "stop_decel", D2.to_int(0.25), 0),
                   ("param", "stop_decel", D2.to_int(0.25), 1)]
     script.setdefault(5, []).append(("strobe", "jog_start", 0b11))
-    script.setdefault(300, []).append(("level", "inhibit_neg", 1, 1))
-    script.setdefault(420, []).append(("level", "inhibit_neg", 0, 1))
-    script.setdefault(700, []).append(("strobe", "jog_stop", 0b01))
-    script.setdefault(900, []).append(("strobe", "stop"))
-    rtl, model = run_both(script, 1500)
+    script.setdefault(300 * f, []).append(("level", "inhibit_neg", 1, 1))
+    script.setdefault(420 * f, []).append(("level", "inhibit_neg", 0, 1))
+    script.setdefault(700 * f, []).append(("strobe", "jog_stop", 0b01))
+    script.setdefault(900 * f, []).append(("strobe", "stop"))
+    rtl, model = run_both(script, 1500 * f, area_first=area_first, tick_log2=k)
     compare(rtl, model)
     assert len(rtl["rises"][0]) > 20 and len(rtl["rises"][1]) > 20
 
@@ -296,10 +306,12 @@ def test_stop_during_jog_at_every_tick_phase(phase, jog_accel):
     assert rtl["state"] == State.IDLE and not any(rtl["vel"]), (rtl["state"], rtl["vel"])
 
 
-def limit_push_script(pressed: bool) -> dict:
+def limit_push_script(pressed: bool, tick: int = 32) -> dict:
     """Both axes jog at +2 steps/tick for 20 ticks, into a pressed max limit if ``pressed``;
     jog_stop; axis 0's switch opens at cycle 900 (axis 1's stays pressed); from 1301 both jog
-    at -2 steps/tick, away from the switch, for 10 ticks."""
+    at -2 steps/tick, away from the switch, for 10 ticks. The cycles are for a 32-cycle
+    ``tick``; a longer tick stretches them."""
+    s = tick // 32
     script: dict = {}
     setup_inputs(script)
     for a in range(AXES):
@@ -308,13 +320,13 @@ def limit_push_script(pressed: bool) -> dict:
         if pressed:
             script[0].append(("level", "inhibit_pos", 1, a))
     script.setdefault(5, []).append(("strobe", "jog_start", 0b11))
-    script.setdefault(5 + 20 * 32, []).append(("strobe", "jog_stop", 0b11))
+    script.setdefault(5 + 20 * tick, []).append(("strobe", "jog_stop", 0b11))
     if pressed:
-        script.setdefault(900, []).append(("level", "inhibit_pos", 0, 0))
-    script.setdefault(1300, []).extend(("param", "jog_vel", D1.to_int(-2.0), a)
-                                       for a in range(AXES))
-    script.setdefault(1301, []).append(("strobe", "jog_start", 0b11))
-    script.setdefault(1301 + 10 * 32, []).append(("strobe", "jog_stop", 0b11))
+        script.setdefault(900 * s, []).append(("level", "inhibit_pos", 0, 0))
+    script.setdefault(1300 * s, []).extend(("param", "jog_vel", D1.to_int(-2.0), a)
+                                           for a in range(AXES))
+    script.setdefault(1301 * s, []).append(("strobe", "jog_start", 0b11))
+    script.setdefault(1301 * s + 10 * tick, []).append(("strobe", "jog_stop", 0b11))
     return script
 
 
@@ -324,24 +336,27 @@ def test_limit_release_after_pushing_gives_no_burst(area_first):
     held. The same jog without the switch emits the steps it commands (> 30); with it, 0 steps
     toward the switch before or after the release, no dir change toward it, and the move away
     starts within 4 ticks of its jog_start on both axes (held steps would first have to be
-    worked off: > 30 steps of command at <= 2 steps/tick is over 15 ticks)."""
-    free, _ = run_both(limit_push_script(pressed=False), 1301, name="limit_push_free",
-                       area_first=area_first)
+    worked off: > 30 steps of command at <= 2 steps/tick is over 15 ticks). The area-first
+    build runs it at a 64-cycle tick (its sequential ramp needs 2 * 16 cycles)."""
+    k = 6 if area_first else TICK_LOG2
+    tick, s = 1 << k, (1 << k) // 32
+    free, _ = run_both(limit_push_script(pressed=False, tick=tick), 1301 * s,
+                       name="limit_push_free", area_first=area_first, tick_log2=k)
     pushed_steps = [len(r) for r in free["rises"]]
     assert min(pushed_steps) > 30, f"the jog must command > 30 steps, got {pushed_steps}"
 
-    rtl, model = run_both(limit_push_script(pressed=True), 2000, name="limit_push",
-                          area_first=area_first)
+    rtl, model = run_both(limit_push_script(pressed=True, tick=tick), 2000 * s,
+                          name="limit_push", area_first=area_first, tick_log2=k)
     compare(rtl, model)
     for a in range(AXES):
         rises = rtl["rises"][a]
-        early = [c for c in rises if c < 1301]
+        early = [c for c in rises if c < 1301 * s]
         assert not early, (f"axis {a}: {len(early)} steps before the move away (toward the "
                            f"switch, or a burst after axis 0's release at 900): {early[:8]}")
         assert rtl["dirs"][a] == [], f"axis {a}: dir changed toward the switch: {rtl['dirs'][a]}"
-        assert rises and rises[0] <= 1301 + 4 * 32, (
-            f"axis {a}: the move away must start within 4 ticks of cycle 1301, first step at "
-            f"{rises[0] if rises else None}")
+        assert rises and rises[0] <= 1301 * s + 4 * tick, (
+            f"axis {a}: the move away must start within 4 ticks of its jog_start, first step "
+            f"at {rises[0] if rises else None}")
         assert rtl["pos"][a] == -len(rises), (a, rtl["pos"][a], len(rises))
         assert len(rises) > 15, f"axis {a}: only {len(rises)} steps away"
 
@@ -464,7 +479,7 @@ def test_random_control_events_area_first(seed):
     against the same model: every edge and every status agree."""
     n = 3000
     rtl, model = run_both(random_scenario(3000 + seed, n, axes=4), n, registered=True,
-                          area_first=True, axes=4, tick_log2=5, depth=4,
+                          area_first=True, axes=4, tick_log2=7, depth=4,
                           name=f"random_area_{seed}")
     compare(rtl, model, axes=4)
 

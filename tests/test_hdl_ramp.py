@@ -54,14 +54,16 @@ class Op:
         return VEL_MIN <= v <= VEL_MAX and A_MIN <= a <= A_MAX and 0 <= b <= B_MAX
 
 
-def run_pipeline(ops: list[Op | None], flush: set[int] = frozenset()) -> list[dict]:
-    """Feed ``ops[c]`` in cycle ``c`` (``None``: ``in_valid`` low), assert ``flush`` in the
-    cycles of ``flush``; return the outputs of every cycle up to ``len(ops) + RAMP_LATENCY``."""
-    dut = RampPipeline()
+def run_pipeline(ops: list[Op | None], flush: set[int] = frozenset(), unit: type = RampPipeline,
+                 latency: int = RAMP_LATENCY) -> list[dict]:
+    """Feed ``ops[c]`` in cycle ``c`` (``None``: ``in_valid`` low) to a ``unit`` of this
+    ``latency``, assert ``flush`` in the cycles of ``flush``; return the outputs of every cycle
+    up to ``len(ops) + latency``."""
+    dut = unit()
     outs: list[dict] = []
 
     async def bench(ctx):
-        for c in range(len(ops) + RAMP_LATENCY + 1):
+        for c in range(len(ops) + latency + 1):
             op = ops[c] if c < len(ops) else None
             ctx.set(dut.in_valid, int(op is not None))
             ctx.set(dut.flush, int(c in flush))
@@ -87,27 +89,31 @@ def run_pipeline(ops: list[Op | None], flush: set[int] = frozenset()) -> list[di
     return outs
 
 
-def check(ops: list[Op | None], flush: set[int] = frozenset()) -> int:
-    """Run ``ops`` and compare every cycle's outputs with the model; return how many results
-    were checked."""
-    outs = run_pipeline(ops, flush)
+def check(ops: list[Op | None], flush: set[int] = frozenset(), unit: type = RampPipeline,
+          latency: int = RAMP_LATENCY) -> int:
+    """Run ``ops`` through ``unit`` and compare every cycle's outputs with the model; return
+    how many results were checked."""
+    outs = run_pipeline(ops, flush, unit, latency)
     killed = set()
     for c, op in enumerate(ops):
         # a flush in any cycle c..c+L-1 kills the op that entered in cycle c (one in the
         # result's own cycle c+L does not: it acts on the stages, not on the outputs)
-        if op is not None and any(f in flush for f in range(c, c + RAMP_LATENCY)):
+        if op is not None and any(f in flush for f in range(c, c + latency)):
             killed.add(c)
     checked = 0
     for c, out in enumerate(outs):
-        src = c - RAMP_LATENCY
+        src = c - latency
         op = ops[src] if 0 <= src < len(ops) else None
         valid = op is not None and src not in killed
         assert out["out_valid"] == int(valid), (
             f"cycle {c}: out_valid {out['out_valid']}, expected {int(valid)} "
             f"(op entered in cycle {src}: {op}, flush cycles {sorted(flush)})")
-        # the registered zero flag agrees with the velocity in every cycle, valid or not
-        assert out["vel_next_zero"] == int(out["vel_next"] == 0), (
-            f"cycle {c}: vel_next_zero {out['vel_next_zero']} with vel_next {out['vel_next']}")
+        # the registered zero flag agrees with the velocity: in every cycle, valid or not, on
+        # the pipeline; with every result on the sequential unit (its only use)
+        if valid or unit is RampPipeline:
+            assert out["vel_next_zero"] == int(out["vel_next"] == 0), (
+                f"cycle {c}: vel_next_zero {out['vel_next_zero']} with vel_next "
+                f"{out['vel_next']}")
         if not valid:
             continue
         got = (out["vel_next"], out["a_next"], out["brake_next"])
@@ -273,10 +279,11 @@ def test_closed_loop_trajectories():
     """Realistic S-curve and trapezoid runs of 8 interleaved axes (8 > latency, so each
     axis' state is the previous result, as in the datapath)."""
     rng = random.Random(42)
-    trajs = [_trajectory(rng, 120) for _ in range(8)]
-    ops = []
-    for k in range(120):
-        for i, t in enumerate(trajs):
-            o = t[k]
-            ops.append(Op(o.vel, o.target, o.accel, o.jerk, o.a, o.brake, o.stop, i))
+    ops = interleaved([_trajectory(rng, 120) for _ in range(8)])
     assert check(ops) == len(ops)
+
+
+def interleaved(trajs: list[list[Op]]) -> list[Op]:
+    """One tick of every axis in turn, each tagged with its axis."""
+    return [Op(o.vel, o.target, o.accel, o.jerk, o.a, o.brake, o.stop, i)
+            for k in range(len(trajs[0])) for i, o in enumerate(t[k] for t in trajs)]

@@ -41,6 +41,7 @@ from .datapath import DatapathModel, State
 from .inputs import Changes, InputsModel, value_at
 from .interlocks import InterlocksModel
 from .lookahead import restore_stepgen, restore_track, snap_stepgen, snap_track
+from .ramp import SEQ_RAMP_LATENCY
 from .regbank import RegBankModel
 from .watchdog_live import LiveWatchdog
 
@@ -79,7 +80,7 @@ class CoreModel(RegisterSide):
     """
 
     def __init__(self, clk_hz: int = 50_000_000, tick_log2: int = 10, axes: int = 4,
-                 fifo_depth: int = 256) -> None:
+                 fifo_depth: int = 256, area_first: int = 0) -> None:
         if not isinstance(clk_hz, int) or not 1 <= clk_hz < 1 << 32:
             raise ValueError(f"Clock frequency must be an integer in 1..{(1 << 32) - 1} Hz, "
                              f"not {clk_hz!r}")
@@ -91,12 +92,20 @@ class CoreModel(RegisterSide):
                              f"not {tick_log2!r}")
         if not isinstance(fifo_depth, int) or fifo_depth < 2 or fifo_depth & (fifo_depth - 1):
             raise ValueError(f"FIFO depth must be a power of two >= 2 records, not {fifo_depth!r}")
+        if area_first not in (0, 1, False, True):
+            raise ValueError(f"area_first must be 0 or 1, not {area_first!r}")
+        if area_first and (1 << tick_log2) <= axes * SEQ_RAMP_LATENCY:
+            raise ValueError(
+                f"tick_log2 must be at least {(axes * SEQ_RAMP_LATENCY).bit_length()} for "
+                f"{axes} axes on the area-first build (2**tick_log2 > {axes} * "
+                f"{SEQ_RAMP_LATENCY} ramp cycles), not {tick_log2!r}")
         self.clk_hz, self.tick_log2, self.axes, self.fifo_depth = clk_hz, tick_log2, axes, \
             fifo_depth
+        self.area_first = int(area_first)
         self.T = 1 << tick_log2
         self.regmap: RegisterMap = REGMAP if axes == REGMAP.axes else build_regmap(axes)
         self.bank = RegBankModel(self.regmap, external_w1c=["FAULT", "MATERIAL_EVENT"])
-        self.dp = DatapathModel(axes, tick_log2, fifo_depth)
+        self.dp = DatapathModel(axes, tick_log2, fifo_depth, area_first=bool(area_first))
         self.ilk = InterlocksModel(axes, len(DP_FLAGS))
         self.fault_names = tuple(f.name for f in self.regmap.by_name("FAULT").fields)
         # clr bit (FAULT register) that clears each datapath flag, by name as in the top

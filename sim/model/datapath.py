@@ -29,6 +29,7 @@ from sw.segments import SegmentRecord
 from .datapath_control import ControlMixin, State
 from .datapath_fifo import FifoModel
 from .datapath_quiet import QuietMixin
+from .ramp import RAMP_LATENCY, SEQ_RAMP_LATENCY
 from .stepgen import CmdTrack, DelayedCmd, StepGenModel
 
 __all__ = ["PARAMS", "DatapathModel", "State"]
@@ -69,8 +70,13 @@ class _Timeline:
 class DatapathModel(QuietMixin, ControlMixin):
     """Golden model of the motion datapath (FIFO, interpolators, ramps, step generators)."""
 
-    def __init__(self, axes: int = 4, tick_log2: int = 10, fifo_depth: int = 256) -> None:
+    def __init__(self, axes: int = 4, tick_log2: int = 10, fifo_depth: int = 256,
+                 area_first: bool = False) -> None:
         self.axes, self.k, self.depth = axes, tick_log2, fifo_depth
+        # the ramp sequence: axis i enters in cycle tick + stride * i, lands latency later
+        # (the area-first build's sequential ramp: both SEQ_RAMP_LATENCY)
+        self.ramp_stride, self.ramp_latency = ((SEQ_RAMP_LATENCY, SEQ_RAMP_LATENCY)
+                                               if area_first else (1, RAMP_LATENCY))
         self.T = 1 << tick_log2
         self.W = record_words(axes)
         self.now = 0  # every cycle < now is processed
@@ -94,6 +100,7 @@ class DatapathModel(QuietMixin, ControlMixin):
         self.state = State.IDLE
         self._bad_j: int | None = None
         self._seq, self._seq_zero = 0, False
+        self._seq_at = 0  # the cycle axis _seq enters (with _seq != 0)
         # ramp results in flight: (landing cycle, axis, stop mode, vel, a, brake)
         self._ramp_pending: list[tuple[int, int, bool, int, int, int]] = []
         self._cursor = 0

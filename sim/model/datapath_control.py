@@ -10,7 +10,7 @@ import numpy as np
 
 from sw.formats import ACC_FRAC, D1, D2, VELOCITY
 
-from .ramp import RAMP_LATENCY, ramp_tick
+from .ramp import ramp_tick
 from .stepgen import LinPiece, RecPiece
 
 __all__ = ["ControlMixin", "State"]
@@ -73,7 +73,7 @@ class ControlMixin:
         elif st in (State.JOG, State.STOP):
             cands.append(self._next_tick(self.now))
         if self._seq:
-            cands.append(self.now)
+            cands.append(max(self.now, self._seq_at))
         if self._ramp_pending:
             cands.append(self._ramp_pending[0][0])
         return min(cands)
@@ -249,9 +249,9 @@ class ControlMixin:
         self.rec = None
 
     def _ramp_step(self, x: int, tick: bool, st: int) -> tuple[bool, bool, bool] | None:
-        """The time-shared, pipelined ramp in cycle x. A Jog/Stop tick feeds axis 0, then axis
-        i in cycle tick + i; its result lands RAMP_LATENCY cycles later. Returns the landing
-        axis' (stop mode, last axis, all velocities so far zero), or None."""
+        """The time-shared ramp in cycle x. A Jog/Stop tick feeds axis 0, then axis i in
+        cycle tick + ramp_stride * i; its result lands ramp_latency cycles later. Returns the
+        landing axis' (stop mode, last axis, all velocities so far zero), or None."""
         if tick and st in (State.JOG, State.STOP):
             cur = 0
             # a record left running into Stop no longer advances at ticks: freeze its current
@@ -260,7 +260,7 @@ class ControlMixin:
                 tr = self.tracks[a]
                 if isinstance(tr.pieces[-1], RecPiece):
                     tr.add(LinPiece(x + 1, self._acc_after(a, x), tr.vel_at(x)))
-        elif self._seq:
+        elif self._seq and x == self._seq_at:
             cur = self._seq
         else:
             cur = None
@@ -275,8 +275,9 @@ class ControlMixin:
             else:
                 res = ramp_tick(vel, self.target[cur], self._p("jog_accel", cur, x) << 6,
                                 self._p("jog_jerk", cur, x), self.ra[cur], self.rb[cur])
-            self._ramp_pending.append((x + RAMP_LATENCY, cur, stop, *res))
+            self._ramp_pending.append((x + self.ramp_latency, cur, stop, *res))
             self._seq = 0 if cur == self.axes - 1 else cur + 1
+            self._seq_at = x + self.ramp_stride
         if not self._ramp_pending or self._ramp_pending[0][0] != x:
             return None
         _, axis, stop, v2, ra, rb = self._ramp_pending.pop(0)

@@ -37,7 +37,7 @@ class ControlSnap:
     target: list[int]
     ra: list[int]
     rb: list[int]
-    seq: tuple[int, bool]
+    seq: tuple[int, bool, int]
     ramp_pending: list[tuple[int, int, bool, int, int, int]]
     pieces: list[list[LinPiece | RecPiece]]
 
@@ -94,7 +94,7 @@ class QuietMixin:
     def snap_control(self) -> ControlSnap:
         """What :meth:`run_quiet` may change, to undo it with :meth:`restore_control`."""
         return ControlSnap(self.now, self._cursor, list(self.target), list(self.ra),
-                           list(self.rb), (self._seq, self._seq_zero),
+                           list(self.rb), (self._seq, self._seq_zero, self._seq_at),
                            list(self._ramp_pending), [list(tr.pieces) for tr in self.tracks])
 
     def restore_control(self, s: ControlSnap) -> None:
@@ -102,7 +102,7 @@ class QuietMixin:
         their generated events are restored separately, by :mod:`sim.model.lookahead`)."""
         self.now, self._cursor = s.now, s.cursor
         self.target, self.ra, self.rb = list(s.target), list(s.ra), list(s.rb)
-        self._seq, self._seq_zero = s.seq
+        self._seq, self._seq_zero, self._seq_at = s.seq
         self._ramp_pending = list(s.ramp_pending)
         for tr, pieces in zip(self.tracks, s.pieces, strict=True):
             tr.pieces = list(pieces)

@@ -5,10 +5,13 @@ All values in the interpolator's internal scale (ACC_FRAC fraction bits per tick
 
 from __future__ import annotations
 
-__all__ = ["RAMP_LATENCY", "ramp_tick"]
+__all__ = ["RAMP_LATENCY", "SEQ_RAMP_LATENCY", "ramp_tick"]
 
 #: Cycles from a ramp's operands to its result in the gateware (``hdl.ramp.RAMP_LATENCY``).
 RAMP_LATENCY = 6
+#: The same for the area-first build's sequential ramp (``hdl.ramp_seq.SEQ_RAMP_LATENCY``),
+#: which also takes one axis per that many cycles.
+SEQ_RAMP_LATENCY = 16
 
 
 def ramp_tick(

@@ -1,0 +1,62 @@
+"""Area-first ramp (``hdl.ramp_seq.SeqRamp``) in the Amaranth simulator against the bit-exact
+model ``sim.model.ramp.ramp_tick``: the operands and checks of ``tests/test_hdl_ramp.py``,
+one axis entering every :data:`hdl.ramp_seq.SEQ_RAMP_LATENCY` cycles (the fastest the
+datapath feeds it), with the documented latency."""
+
+from __future__ import annotations
+
+import random
+
+from hdl.ramp_seq import SEQ_RAMP_LATENCY, SeqRamp
+from sim.model.ramp import SEQ_RAMP_LATENCY as MODEL_LATENCY
+from tests.test_hdl_ramp import Op, _trajectory, boundary_op, check, interleaved, random_op
+
+L = SEQ_RAMP_LATENCY
+
+
+def spaced(ops: list[Op], gap: int = L) -> list[Op | None]:
+    """``ops`` one every ``gap`` cycles (``None`` between)."""
+    out: list[Op | None] = []
+    for op in ops:
+        out += [op] + [None] * (gap - 1)
+    return out
+
+
+def run(ops: list[Op | None], flush: set[int] = frozenset()) -> int:
+    return check(ops, flush, SeqRamp, L)
+
+
+def test_latency_matches_the_model():
+    assert SEQ_RAMP_LATENCY == MODEL_LATENCY == 16, (SEQ_RAMP_LATENCY, MODEL_LATENCY)
+
+
+def test_random_operands_back_to_back():
+    rng = random.Random(20261221)
+    ops = [random_op(rng) for _ in range(1500)]
+    assert run(spaced(ops)) == len(ops)
+
+
+def test_decision_boundaries_back_to_back():
+    rng = random.Random(98)
+    ops = [boundary_op(rng) for _ in range(1500)]
+    assert run(spaced(ops)) == len(ops)
+
+
+def test_gaps_and_flush():
+    """Longer gaps, and flushes in every phase of a computation: the axis in flight is
+    dropped, the result already on the outputs is not."""
+    rng = random.Random(8)
+    ops: list[Op | None] = []
+    for _ in range(60):
+        ops += spaced([random_op(rng)], L + rng.choice((0, 0, 1, 5)))
+    flush = {c for c in range(len(ops)) if rng.random() < 0.02}
+    n = run(ops, flush)
+    assert n > 20, f"only {n} results survived the flushes: the test lost its power"
+    assert n < 60, "no flush dropped a result: the test lost its power"
+
+
+def test_closed_loop_trajectories():
+    """Closed-loop runs of 4 interleaved axes, as the datapath feeds them."""
+    rng = random.Random(43)
+    ops = interleaved([_trajectory(rng, 100) for _ in range(4)])
+    assert run(spaced(ops)) == len(ops)
