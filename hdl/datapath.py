@@ -167,6 +167,7 @@ class MotionDatapath(wiring.Component):
     def __init__(self, axes: int = 4, tick_log2: int = 10, fifo_depth: int = 256,
                  registered_inputs: bool = False, area_first: bool = False) -> None:
         if not isinstance(tick_log2, int) or not min_tick_log2(axes) <= tick_log2 <= 16:
+            self._MustUse__silence = True  # never elaborated: do not warn about it
             raise ValueError(
                 f"tick_log2 must be an integer in {min_tick_log2(axes)}..16 for {axes} axes, "
                 f"not {tick_log2!r}"
@@ -176,6 +177,7 @@ class MotionDatapath(wiring.Component):
         self.area_first = bool(area_first)
         if self.area_first and (1 << tick_log2) <= axes * SEQ_RAMP_LATENCY:
             # the sequential ramp takes SEQ_RAMP_LATENCY cycles per axis, within one tick
+            self._MustUse__silence = True
             raise ValueError(
                 f"tick_log2 must be at least {(axes * SEQ_RAMP_LATENCY).bit_length()} for "
                 f"{axes} axes on the area-first build (2**tick_log2 > {axes} * "

@@ -2,10 +2,11 @@
 cycles by one 52-bit adder, for the iCE40 build.
 
 :class:`hdl.ramp.RampPipeline` accepts an axis every cycle and spends about 1,700 flip-flops
-and 1,800 LUTs on it. The datapath needs one result per axis per tick (at least 64 cycles
-on the area-first build), so this unit takes one axis at a time: operands enter with
-``in_valid`` in cycle ``e`` and the result is on the outputs with ``out_valid`` in cycle
-``e + SEQ_RAMP_LATENCY``, the cycle in which the next axis may enter. The result is the
+on it (and 1,800 iCE40 LUTs). The datapath needs one result per axis per tick (at least 64
+cycles on the 4-axis area-first build), so this unit takes one axis at a time, in 560
+flip-flops (its LUTs, as many as the pipeline's, are mostly operand multiplexers): operands
+enter with ``in_valid`` in cycle ``e`` and the result is on the outputs with ``out_valid`` in
+cycle ``e + SEQ_RAMP_LATENCY``, the cycle in which the next axis may enter. The result is the
 same integer function (``sim.model.ramp.ramp_tick``, low bits on the ports), so only the
 datapath's sequencing differs: axis ``i`` enters in cycle ``tick + SEQ_RAMP_LATENCY * i``.
 
@@ -36,18 +37,19 @@ step  adder                                        also
 8     T - U                                        rise <- r - bm >= up
 9     T <- M - J (``ms - J``)                      ms_ge_j <- ms >= J
 10    R - J                                        r_lt_j <- r < J; U <- m' (a choice)
-11    B - U (``brake - m'``)                       BM <- brake' (a choice); u_zero <- m' == 0
-12    (none)                                       T <- applied (a choice)
-13    T - R (``applied - r``)                      snap <- applied >= r (or the trapezoid's);
-                                                   T <- r on a snap
-14    V <- V ± T                                   vz <- the sum's low 46 bits are 0
+11    B - U (``brake - m'``)                       BM <- brake' (a choice)
+12    applied - R (``applied``: a choice)          T <- applied; snap <- applied >= r (or the
+                                                   trapezoid's)
+13    (none)
+14    V <- V ± (r if snap else T)                  vz <- the sum's low 46 bits are 0
 15    M <- ±U (``a'``, 0 on an S-curve snap)       BM <- 0 on an S-curve snap
 ====  ===========================================  ==========================================
 
 The step is a one-hot register, every flag a flip-flop, and the adder reads two operand
 registers loaded in the step before (from the sum itself where a step reads the result of the
 one before), so only the carry chain lies between two flip-flops, with a LUT level or two
-behind it.
+behind it. (Step 13 is idle so that step 14's operand comes from the snap flip-flop, not from
+step 12's carry chain.)
 
 The trapezoid (``J == 0``) runs the same steps: its ``m'`` is ``ms`` (so ``a' = a``), its
 ``brake'`` is ``brake``, its ``applied`` is ``A`` and its snap is ``A == 0 or r <= A``.
@@ -93,8 +95,7 @@ class SeqRamp(wiring.Component):
         neg, le_a, hold, rise, ms_ge_j, r_lt_j, snap = (
             Signal(name=n) for n in ("neg", "le_a", "hold", "rise", "ms_ge_j", "r_lt_j",
                                      "snap"))
-        trap, a0, r0, u_pos, u_zero = (Signal(name=n)
-                                       for n in ("trap", "a0", "r0", "u_pos", "u_zero"))
+        trap, a0, r0, u_pos = (Signal(name=n) for n in ("trap", "a0", "r0", "u_pos"))
 
         Ax = Cat(A, Const(0, _W - RAMP_ACCEL_W)).as_signed()
         Jx = Cat(J, Const(0, _W - RAMP_JERK_W)).as_signed()
@@ -148,7 +149,8 @@ class SeqRamp(wiring.Component):
         with m.Else():
             m.d.comb += b_keep.eq(BM)  # raised: brake + ms
         applied = Signal(signed(_W))
-        m.d.comb += applied.eq(Mux(trap, Ax, Mux(u_zero, Mux(r_lt_j, R, Jx), U)))
+        # read in step 11 (U holds m' from step 10 on, r_lt_j is set in step 10)
+        m.d.comb += applied.eq(Mux(trap, Ax, Mux(U == 0, Mux(r_lt_j, R, Jx), U)))
 
         with m.If(ph[1]):
             m.d.sync += [R.eq(S), neg.eq(s_neg), trap.eq(J == 0), a0.eq(A == 0)]
@@ -171,18 +173,12 @@ class SeqRamp(wiring.Component):
         with m.If(ph[10]):
             m.d.sync += [r_lt_j.eq(s_neg), U.eq(m_new)]
         with m.If(ph[11]):
-            m.d.sync += [BM.eq(Mux(lowered & ~s_neg, S, Mux(lowered, 0, b_keep))),
-                         u_zero.eq(U == 0)]
+            m.d.sync += BM.eq(Mux(lowered & ~s_neg, S, Mux(lowered, 0, b_keep)))
+        # step 12 (Xr = applied): S-curve: snap when r == 0 or applied >= 0 and applied >= r,
+        # that is applied - r >= 0 (r >= 0); trapezoid: A == 0 or r <= A. A snap steps by r
+        # (v + sign * r = target).
         with m.If(ph[12]):
-            m.d.sync += T.eq(applied)
-        # S-curve: snap when r == 0 or applied >= 0 and applied >= r; trapezoid: A == 0 or
-        # r <= A. A snap steps by r (v + sign * r = target): step 13 sets T <- r for step 14.
-        snap_now = Signal()
-        m.d.comb += snap_now.eq(Mux(trap, a0 | le_a, r0 | (~T[_W - 1] & ~s_neg)))
-        with m.If(ph[13]):
-            m.d.sync += snap.eq(snap_now)
-            with m.If(snap_now):
-                m.d.sync += T.eq(R)
+            m.d.sync += [T.eq(Xr), snap.eq(Mux(trap, a0 | le_a, r0 | ~s_neg))]
         with m.If(ph[14]):
             m.d.sync += [V.eq(S), vz.eq(S[:VW] == 0)]
         with m.If(ph[15]):
@@ -192,11 +188,11 @@ class SeqRamp(wiring.Component):
 
         # the operands of step k + 1, loaded in step k (at the entry: step 1's)
         x_next = _and_or([(ph[3] | ph[7], S), (ph[4], Ax), (ph[5] | ph[10], B),
-                          (ph[6] | ph[9], R), (ph[8], M), (ph[12], applied), (ph[13], V)])
-        y_next = _and_or([(ph[1] | ph[6] | ph[4] & ~trap, S), (ph[4] & trap | ph[12], R),
+                          (ph[6] | ph[9], R), (ph[8], M), (ph[11], applied), (ph[13], V)])
+        y_next = _and_or([(ph[1] | ph[6] | ph[4] & ~trap, S), (ph[4] & trap | ph[11], R),
                           (ph[2] | ph[5], M), (ph[3] | ph[8] | ph[9], Jx),
-                          (ph[7] | ph[14], U), (ph[10], m_new), (ph[13] & snap_now, R),
-                          (ph[13] & ~snap_now, T)])
+                          (ph[7] | ph[14], U), (ph[10], m_new), (ph[13] & snap, R),
+                          (ph[13] & ~snap, T)])
         sub_next = Mux(ph[1], s_neg, Mux(ph[2] | ph[13] | ph[14], neg, ~(ph[3] | ph[5])))
         with m.If(self.in_valid & ~self.flush):
             m.d.sync += [Xr.eq(self.target), Yr.eq(self.vel), sub.eq(1)]

@@ -83,21 +83,27 @@ class AreaStepGen(wiring.Component):
             wait_n.eq(~self.block & ~self.inhibit_neg
                       & (self.step | Mux(self.dir, ~hold_done, ~pulse_done))),
         ]
-        drop, rise, turn, fall = Signal(), Signal(), Signal(), Signal()
+        rise, turn, fall = Signal(), Signal(), Signal()
         m.d.comb += [
-            drop.eq(due & Mux(back, self.inhibit_neg, self.inhibit_pos)),
             rise.eq(due & Mux(back, rise_n, rise_p)),
             turn.eq(due & Mux(back, turn_n, turn_p)),
             fall.eq(self.step & pulse_done),
             self.timing_wait.eq(due & Mux(back, wait_n, wait_p)),
         ]
 
-        with m.If(self.block):
-            m.d.sync += target.eq(pos)
-        with m.Elif(drop):
-            m.d.sync += target.eq(cmd)
-        with m.Elif(rise):
-            m.d.sync += target.eq(target + Mux(self.dir, 1, -1))
+        # the target: block sets it to pos, a drop to cmd, a rise moves it with pos. Written as
+        # one enable and one data choice, each a single function of the compare's sign bit
+        # and values known before it (with the enable on and no block, due is 1, so the
+        # inhibit on back's side alone tells a drop from a rise).
+        upd, reset_to = Signal(), Signal()
+        m.d.comb += [
+            upd.eq(self.block | due & Mux(back, self.inhibit_neg | rise_n,
+                                          self.inhibit_pos | rise_p)),
+            reset_to.eq(self.block | Mux(back, self.inhibit_neg, self.inhibit_pos)),
+        ]
+        with m.If(upd):
+            m.d.sync += target.eq(Mux(reset_to, Mux(self.block, pos, cmd),
+                                      target + Mux(self.dir, 1, -1)))
 
         with m.If(rise):
             m.d.sync += [self.step.eq(1), t_pulse.eq(self.step_len),

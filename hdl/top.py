@@ -72,18 +72,25 @@ class MotionCore(wiring.Component):
     def __init__(self, clk_hz: int = 50_000_000, tick_log2: int = 10, axes: int = 4,
                  fifo_depth: int = 256, area_first: int = 0) -> None:
         if not isinstance(clk_hz, int) or not 1 <= clk_hz < 1 << 32:
+            self._MustUse__silence = True  # never elaborated: do not warn about it
             raise ValueError(f"Clock frequency must be an integer in 1..{(1 << 32) - 1} Hz, "
                              f"not {clk_hz!r}")
         if not isinstance(fifo_depth, int) or fifo_depth < 2 or fifo_depth & (fifo_depth - 1):
+            self._MustUse__silence = True
             raise ValueError(f"FIFO depth must be a power of two >= 2 records, not {fifo_depth!r}")
         self.clk_hz, self.tick_log2 = clk_hz, tick_log2
         if area_first not in (0, 1, False, True):
+            self._MustUse__silence = True
             raise ValueError(f"area_first must be 0 or 1, not {area_first!r}")
         self.axes, self.fifo_depth, self.area_first = axes, fifo_depth, int(area_first)
         self.regmap: RegisterMap = REGMAP if axes == REGMAP.axes else build_regmap(axes)
         # Build the datapath now so a bad tick_log2 is reported at construction.
-        self._datapath = MotionDatapath(axes, tick_log2, fifo_depth, registered_inputs=True,
-                                        area_first=bool(area_first))
+        try:
+            self._datapath = MotionDatapath(axes, tick_log2, fifo_depth, registered_inputs=True,
+                                            area_first=bool(area_first))
+        except ValueError:
+            self._MustUse__silence = True
+            raise
         ones = (1 << axes) - 1
         super().__init__({
             **axil_members(AXI_ADDR_WIDTH),

@@ -6,8 +6,14 @@ datapath feeds it), with the documented latency."""
 from __future__ import annotations
 
 import random
+import subprocess
+import sys
+
+import pytest
 
 from hdl.ramp_seq import SEQ_RAMP_LATENCY, SeqRamp
+from hdl.top import MotionCore
+from sim.model.core import CoreModel
 from sim.model.ramp import SEQ_RAMP_LATENCY as MODEL_LATENCY
 from tests.test_hdl_ramp import Op, _trajectory, boundary_op, check, interleaved, random_op
 
@@ -60,3 +66,17 @@ def test_closed_loop_trajectories():
     rng = random.Random(43)
     ops = interleaved([_trajectory(rng, 100) for _ in range(4)])
     assert run(spaced(ops)) == len(ops)
+
+
+def test_area_first_build_rejects_a_tick_too_short_for_its_ramp():
+    """The sequential ramp needs more than 16 cycles per axis in a tick; the core and its
+    model both say so, and ``area_first`` must be 0 or 1 (``python -m hdl.build`` exits 2)."""
+    for make in (MotionCore, CoreModel):
+        with pytest.raises(ValueError, match=r"tick_log2 must be at least 7 for 4 axes .* not 6"):
+            make(tick_log2=6, area_first=1)
+        with pytest.raises(ValueError, match=r"area_first must be 0 or 1, not 2"):
+            make(area_first=2)
+    r = subprocess.run([sys.executable, "-m", "hdl.build", "--area-first", "1", "--tick-log2",
+                        "6", "--out", "/dev/null"], capture_output=True, text=True)
+    assert r.returncode == 2 and "tick_log2 must be at least 7" in r.stderr, r
+    assert "Traceback" not in r.stderr, r.stderr
