@@ -2,18 +2,22 @@
 cycles by one 52-bit adder, for the iCE40 build.
 
 :class:`hdl.ramp.RampPipeline` accepts an axis every cycle and spends about 1,700 flip-flops
-on it (and 1,800 iCE40 LUTs). The datapath needs one result per axis per tick (at least 64
-cycles on the 4-axis area-first build), so this unit takes one axis at a time, in 560
-flip-flops (its LUTs, as many as the pipeline's, are mostly operand multiplexers): operands
-enter with ``in_valid`` in cycle ``e`` and the result is on the outputs with ``out_valid`` in
-cycle ``e + SEQ_RAMP_LATENCY``, the cycle in which the next axis may enter. The result is the
-same integer function (``sim.model.ramp.ramp_tick``, low bits on the ports), so only the
-datapath's sequencing differs: axis ``i`` enters in cycle ``tick + SEQ_RAMP_LATENCY * i``.
+on it (and 1,800 iCE40 LUTs). The datapath needs one result per axis per tick (a tick is
+more than 64 cycles on the 4-axis area-first build), so this unit takes one axis at a time,
+in 560 flip-flops (its LUTs, as many as the pipeline's, are mostly operand multiplexers):
+operands enter with ``in_valid`` in cycle ``e`` and the result is on the outputs with
+``out_valid`` in cycle ``e + SEQ_RAMP_LATENCY``, the cycle in which the next axis may enter.
+The result is the same integer function (``sim.model.ramp.ramp_tick``, low bits on the
+ports), so only the datapath's sequencing differs: axis ``i`` enters in cycle
+``tick + SEQ_RAMP_LATENCY * i``.
 
-Ports as :class:`hdl.ramp.RampPipeline`'s (the datapath can use either). ``flush`` in cycle
-``f`` drops the axis that entered in cycles ``f - SEQ_RAMP_LATENCY + 1 .. f``; a result
-already on the outputs in ``f`` keeps ``out_valid``. ``in_valid`` while an axis is in
-flight is not allowed (the datapath's sequencer never does it).
+Ports as :class:`hdl.ramp.RampPipeline`'s, with the same meaning in every cycle that
+carries a result (``out_valid``) and in the cycle before it (``next_*``), which is where the
+datapath reads them; in between, ``vel_next`` and ``vel_next_zero`` need not agree and the
+``next_*`` tags describe the axis in flight. ``flush`` in cycle ``f`` drops the axis that
+entered in cycles ``f - SEQ_RAMP_LATENCY + 1 .. f``; a result already on the outputs in ``f``
+keeps ``out_valid``. ``in_valid`` while an axis is in flight is not allowed (the datapath's
+sequencer never does it).
 
 The schedule: every step is one add or subtract ``X ± Y`` (the register picked for ``X``
 and ``Y`` by the step), its result stored in a register, its sign or zero kept as a flag.

@@ -284,7 +284,28 @@ def test_stop_during_jog_at_every_tick_phase(phase, jog_accel):
     once the deceleration starts, plus up to one tick at 3 steps/tick before it does, ± 2 for
     the phase accumulators. Not an immediate stop, and not the jog accel, for the axes the
     ramp has not yet fed in that tick. RTL and model agree on every edge."""
-    axes, tick_log2, v, decel = 4, 5, 3.0, 0.25
+    _stop_during_jog(phase, jog_accel, area_first=False)
+
+
+#: The same on the area-first build (tick 128 cycles): its ramp feeds axis i in cycle
+#: tick + 16 i, and lands each 16 cycles later; phases around each entry and landing.
+AREA_STOP_PHASES = [127, 0, 14, 15, 16, 31, 47, 48, 63, 64]
+
+
+@pytest.mark.parametrize("phase", [*AREA_STOP_PHASES,
+                                   *(pytest.param(p, marks=pytest.mark.slow)
+                                     for p in range(1, 127) if p not in AREA_STOP_PHASES)])
+@pytest.mark.parametrize("jog_accel", [0.0, 1.0])
+def test_stop_during_jog_at_every_tick_phase_area_first(phase, jog_accel):
+    """As above, on the area-first build, whose ramp sequence spans 64 of the tick's 128
+    cycles."""
+    _stop_during_jog(phase, jog_accel, area_first=True)
+
+
+def _stop_during_jog(phase: int, jog_accel: float, area_first: bool) -> None:
+    axes, v, decel = 4, 3.0, 0.25
+    tick_log2 = 7 if area_first else 5
+    T = 1 << tick_log2
     script: dict = {}
     setup_inputs(script, axes=axes)
     for a in range(axes):
@@ -292,10 +313,11 @@ def test_stop_during_jog_at_every_tick_phase(phase, jog_accel):
                       ("param", "jog_accel", D2.to_int(jog_accel), a),
                       ("param", "stop_decel", D2.to_int(decel), a)]
     script.setdefault(5, []).append(("strobe", "jog_start", (1 << axes) - 1))
-    t_stop = 6 * 32 + phase
+    t_stop = 6 * T + phase
     script.setdefault(t_stop, []).append(("level", "stop_request", 1))
-    rtl, model = run_both(script, t_stop + 20 * 32, axes=axes, tick_log2=tick_log2,
-                          name=f"stop_phase{phase}")
+    rtl, model = run_both(script, t_stop + 20 * T, axes=axes, tick_log2=tick_log2,
+                          name=f"stop_phase{phase}", registered=area_first,
+                          area_first=area_first)
     compare(rtl, model, axes=axes)
     want = sum(v - decel * k for k in range(1, int(v / decel)))  # 2.75 + 2.5 + ... + 0.25
     for a in range(axes):
@@ -474,14 +496,16 @@ def test_random_control_events_registered_inputs(seed, axes):
 
 @pytest.mark.parametrize("seed", [*range(4), *(pytest.param(s, marks=pytest.mark.slow)
                                               for s in range(4, 60))])
-def test_random_control_events_area_first(seed):
-    """The iCE40 build's datapath (area-first step generators, registered inputs, 4 axes)
-    against the same model: every edge and every status agree."""
+@pytest.mark.parametrize(("axes", "tick_log2"), [(4, 7), (2, 6), (1, 5)])
+def test_random_control_events_area_first(seed, axes, tick_log2):
+    """The iCE40 builds' datapath (area-first blocks, registered inputs; 4, 2 and 1 axes at
+    the shortest tick each allows) against the same model: every edge and every status
+    agree."""
     n = 3000
-    rtl, model = run_both(random_scenario(3000 + seed, n, axes=4), n, registered=True,
-                          area_first=True, axes=4, tick_log2=7, depth=4,
-                          name=f"random_area_{seed}")
-    compare(rtl, model, axes=4)
+    rtl, model = run_both(random_scenario(3000 + seed, n, axes=axes), n, registered=True,
+                          area_first=True, axes=axes, tick_log2=tick_log2, depth=4,
+                          name=f"random_area{axes}_{seed}")
+    compare(rtl, model, axes=axes)
 
 
 @pytest.mark.parametrize("seed", range(3))

@@ -73,12 +73,19 @@ def run_pipeline(ops: list[Op | None], flush: set[int] = frozenset(), unit: type
                 ctx.set(dut.in_stop, op.stop)
                 ctx.set(dut.in_axis, op.axis)
             else:
-                # garbage on the operand ports must not matter while in_valid is low
+                # garbage on every operand port must not matter while in_valid is low (the
+                # sequential unit must have taken its operands in the entry cycle)
                 ctx.set(dut.vel, (c * 0x1234567) & VEL_MAX)
+                ctx.set(dut.target, -((c * 0x7654321) & VEL_MAX))
                 ctx.set(dut.a, -c)
+                ctx.set(dut.brake, (c * 0x55555) & B_MAX)
+                ctx.set(dut.accel, (c * 0x3333) & ACCEL_MAX)
+                ctx.set(dut.jerk, (c * 0x777) & JERK_MAX)
+                ctx.set(dut.in_stop, c & 1)
+                ctx.set(dut.in_axis, c & 15)
             out = {name: ctx.get(getattr(dut, name)) for name in
                    ("out_valid", "out_stop", "out_axis", "vel_next", "a_next", "brake_next",
-                    "vel_next_zero")}
+                    "vel_next_zero", "next_valid", "next_stop", "next_axis", "next_zero")}
             outs.append(out)
             await ctx.tick()
 
@@ -114,6 +121,18 @@ def check(ops: list[Op | None], flush: set[int] = frozenset(), unit: type = Ramp
             assert out["vel_next_zero"] == int(out["vel_next"] == 0), (
                 f"cycle {c}: vel_next_zero {out['vel_next_zero']} with vel_next "
                 f"{out['vel_next']}")
+        # the next-cycle tags predict the next cycle's result (the datapath registers its
+        # stop and zero decisions from them)
+        if c > 0:
+            prev = outs[c - 1]
+            assert prev["next_valid"] == out["out_valid"], (
+                f"cycle {c - 1}: next_valid {prev['next_valid']}, out_valid in cycle {c}: "
+                f"{out['out_valid']}")
+            if valid:
+                assert (prev["next_stop"], prev["next_axis"], prev["next_zero"]) == (
+                    out["out_stop"], out["out_axis"], int(out["vel_next"] == 0)), (
+                    f"cycle {c - 1}: next tags {prev['next_stop'], prev['next_axis']}, "
+                    f"next_zero {prev['next_zero']}; cycle {c}: {out}")
         if not valid:
             continue
         got = (out["vel_next"], out["a_next"], out["brake_next"])

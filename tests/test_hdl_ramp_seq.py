@@ -14,6 +14,7 @@ import pytest
 from hdl.ramp_seq import SEQ_RAMP_LATENCY, SeqRamp
 from hdl.top import MotionCore
 from sim.model.core import CoreModel
+from sim.model.datapath import DatapathModel
 from sim.model.ramp import SEQ_RAMP_LATENCY as MODEL_LATENCY
 from tests.test_hdl_ramp import Op, _trajectory, boundary_op, check, interleaved, random_op
 
@@ -49,7 +50,7 @@ def test_decision_boundaries_back_to_back():
 
 
 def test_gaps_and_flush():
-    """Longer gaps, and flushes in every phase of a computation: the axis in flight is
+    """Longer gaps, and flushes at random phases of a computation: the axis in flight is
     dropped, the result already on the outputs is not."""
     rng = random.Random(8)
     ops: list[Op | None] = []
@@ -76,6 +77,14 @@ def test_area_first_build_rejects_a_tick_too_short_for_its_ramp():
             make(tick_log2=6, area_first=1)
         with pytest.raises(ValueError, match=r"area_first must be 0 or 1, not 2"):
             make(area_first=2)
+    with pytest.raises(ValueError, match=r"at least 6 for 2 axes .* not 5"):
+        DatapathModel(2, 5, 4, area_first=True)
+    with pytest.raises(ValueError, match=r"at least 6 for 2 axes .* not 5"):
+        CoreModel(tick_log2=5, axes=2, area_first=1)
+    # the shortest ticks allowed (2**k > 16 * axes)
+    for axes, k in ((4, 7), (2, 6), (1, 5)):
+        CoreModel(tick_log2=k, axes=axes, area_first=1)
+        DatapathModel(axes, k, 4, area_first=True)
     r = subprocess.run([sys.executable, "-m", "hdl.build", "--area-first", "1", "--tick-log2",
                         "6", "--out", "/dev/null"], capture_output=True, text=True)
     assert r.returncode == 2 and "tick_log2 must be at least 7" in r.stderr, r

@@ -72,6 +72,11 @@ class DatapathModel(QuietMixin, ControlMixin):
 
     def __init__(self, axes: int = 4, tick_log2: int = 10, fifo_depth: int = 256,
                  area_first: bool = False) -> None:
+        if area_first and (1 << tick_log2) <= axes * SEQ_RAMP_LATENCY:
+            raise ValueError(
+                f"tick_log2 must be at least {(axes * SEQ_RAMP_LATENCY).bit_length()} for "
+                f"{axes} axes on the area-first build (2**tick_log2 > {axes} * "
+                f"{SEQ_RAMP_LATENCY} ramp cycles), not {tick_log2!r}")
         self.axes, self.k, self.depth = axes, tick_log2, fifo_depth
         # the ramp sequence: axis i enters in cycle tick + stride * i, lands latency later
         # (the area-first build's sequential ramp: both SEQ_RAMP_LATENCY)

@@ -260,8 +260,10 @@ class ControlMixin:
                 tr = self.tracks[a]
                 if isinstance(tr.pieces[-1], RecPiece):
                     tr.add(LinPiece(x + 1, self._acc_after(a, x), tr.vel_at(x)))
-        elif self._seq and x == self._seq_at:
-            cur = self._seq
+        elif self._seq:
+            # the sequencer's next entry is always a visited cycle (_next_control)
+            assert x <= self._seq_at, f"ramp entry of axis {self._seq} at {self._seq_at} missed"
+            cur = self._seq if x == self._seq_at else None
         else:
             cur = None
         if cur is not None:
