@@ -41,7 +41,6 @@ from .datapath import DatapathModel, State
 from .inputs import Changes, InputsModel, value_at
 from .interlocks import InterlocksModel
 from .lookahead import restore_stepgen, restore_track, snap_stepgen, snap_track
-from .ramp import SEQ_RAMP_LATENCY
 from .regbank import RegBankModel
 from .watchdog_live import LiveWatchdog
 
@@ -94,18 +93,14 @@ class CoreModel(RegisterSide):
             raise ValueError(f"FIFO depth must be a power of two >= 2 records, not {fifo_depth!r}")
         if area_first not in (0, 1, False, True):
             raise ValueError(f"area_first must be 0 or 1, not {area_first!r}")
-        if area_first and (1 << tick_log2) <= axes * SEQ_RAMP_LATENCY:
-            raise ValueError(
-                f"tick_log2 must be at least {(axes * SEQ_RAMP_LATENCY).bit_length()} for "
-                f"{axes} axes on the area-first build (2**tick_log2 > {axes} * "
-                f"{SEQ_RAMP_LATENCY} ramp cycles), not {tick_log2!r}")
         self.clk_hz, self.tick_log2, self.axes, self.fifo_depth = clk_hz, tick_log2, axes, \
             fifo_depth
         self.area_first = int(area_first)
         self.T = 1 << tick_log2
+        # first, so that it refuses a tick too short for the area-first ramp before anything
+        self.dp = DatapathModel(axes, tick_log2, fifo_depth, area_first=bool(area_first))
         self.regmap: RegisterMap = REGMAP if axes == REGMAP.axes else build_regmap(axes)
         self.bank = RegBankModel(self.regmap, external_w1c=["FAULT", "MATERIAL_EVENT"])
-        self.dp = DatapathModel(axes, tick_log2, fifo_depth, area_first=bool(area_first))
         self.ilk = InterlocksModel(axes, len(DP_FLAGS))
         self.fault_names = tuple(f.name for f in self.regmap.by_name("FAULT").fields)
         # clr bit (FAULT register) that clears each datapath flag, by name as in the top
