@@ -1,72 +1,84 @@
 """Area-first ramp: :class:`hdl.ramp.AxisRamp`'s function computed in :data:`SEQ_RAMP_LATENCY`
-cycles by one 52-bit adder, for the iCE40 build.
+cycles by one 52-bit adder whose operands live in two block-RAM register files, for the
+iCE40 build.
 
 :class:`hdl.ramp.RampPipeline` accepts an axis every cycle and spends about 1,700 flip-flops
 on it (and 1,800 iCE40 LUTs). The datapath needs one result per axis per tick (a tick is
-more than 64 cycles on the 4-axis area-first build), so this unit takes one axis at a time,
-in 560 flip-flops (its LUTs, as many as the pipeline's, are mostly operand multiplexers):
+more than 64 cycles on the 4-axis area-first build), so this unit takes one axis at a time:
 operands enter with ``in_valid`` in cycle ``e`` and the result is on the outputs with
 ``out_valid`` in cycle ``e + SEQ_RAMP_LATENCY``, the cycle in which the next axis may enter.
 The result is the same integer function (``sim.model.ramp.ramp_tick``, low bits on the
 ports), so only the datapath's sequencing differs: axis ``i`` enters in cycle
 ``tick + SEQ_RAMP_LATENCY * i``.
 
-Ports as :class:`hdl.ramp.RampPipeline`'s, with the same meaning in every cycle that
-carries a result (``out_valid``) and in the cycle before it (``next_*``), which is where the
-datapath reads them; in between, ``vel_next`` and ``vel_next_zero`` need not agree and the
-``next_*`` tags describe the axis in flight. ``flush`` in cycle ``f`` drops the axis that
-entered in cycles ``f - SEQ_RAMP_LATENCY + 1 .. f``; a result already on the outputs in ``f``
-keeps ``out_valid``. ``in_valid`` while an axis is in flight is not allowed (the datapath's
-sequencer never does it).
+Ports as :class:`hdl.ramp.RampPipeline`'s. The operands are read in the entry cycle only
+(``brake``, ``jerk`` and ``vel`` are kept in flip-flops, the others go straight to a
+register file or a bypass register). ``vel_next``, ``a_next`` and ``brake_next`` hold the
+result only in the cycle with ``out_valid``, the ``next_*`` tags in the cycle before it,
+which is where the datapath reads them; in between they carry intermediate values (the
+``next_*`` tags describe the axis in flight). ``flush`` in cycle ``f`` drops the axis that
+entered in cycles ``f - SEQ_RAMP_LATENCY + 1 .. f``; a result already on the outputs in
+``f`` keeps ``out_valid``. ``in_valid`` while an axis is in flight is not allowed (the
+datapath's sequencer never does it).
 
-The schedule: every step is one add or subtract ``X ± Y`` (the register picked for ``X``
-and ``Y`` by the step), its result stored in a register, its sign or zero kept as a flag.
-Registers are reused once their value is dead; names follow :mod:`sim.model.ramp`
-(``r = |target - v|``, ``ms`` the acceleration toward the target, ``up = ms + J``,
-``bm = brake + ms``, ``m'`` and ``brake'`` the new state, ``applied`` the step toward the
-target):
+The schedule: every step is one add or subtract ``X ± Y``. ``X`` is a word of register file
+``rf_x`` or the bypass register ``PX``, ``Y`` a word of ``rf_y`` or ``PY``; the words are
+read in the step before (a block RAM's registered read), and both bypass registers hold the
+sum of the step before (at the entry: the target and the velocity), which the files cannot
+return yet. A sum that a later step reads is written to both files (the writes column; ``x``
+or ``y``: one file only); a sign or zero is kept
+as a flag. Choices (``m'``, ``brake'``, ``applied``) are made by picking the word a later
+step reads, so no value is copied. Names follow :mod:`sim.model.ramp` (``r = |target - v|``,
+``ms`` the acceleration toward the target, ``up = ms + J``, ``bm = brake + ms``):
 
-====  ===========================================  ==========================================
-step  adder                                        also
-====  ===========================================  ==========================================
-0     (entry)                                      V, R, M, B, A, J <- vel, target, a, brake,
-                                                   accel, jerk
-1     R <- R - V (``dv``)                          neg <- dv < 0; trap <- J == 0; a0 <- A == 0
-2     R <- ±R (``r``)
-3     M <- ±M (``ms``)                             r0 <- r == 0
-4     U <- M + J (``up``; trapezoid: r)
-5     A - U                                        le_a <- up <= A (r <= A); u_pos <- up > 0
-6     BM <- B + M (``bm``)
-7     T <- R - BM (``r - bm``)                     hold <- r >= bm
-8     T - U                                        rise <- r - bm >= up
-9     T <- M - J (``ms - J``)                      ms_ge_j <- ms >= J
-10    R - J                                        r_lt_j <- r < J; U <- m' (a choice)
-11    B - U (``brake - m'``)                       BM <- brake' (a choice)
-12    applied - R (``applied``: a choice)          T <- applied; snap <- applied >= r (or the
-                                                   trapezoid's)
-13    (none)
-14    V <- V ± (r if snap else T)                  vz <- the sum's low 46 bits are 0
-15    M <- ±U (``a'``, 0 on an S-curve snap)       BM <- 0 on an S-curve snap
-====  ===========================================  ==========================================
+====  ==========================  ========================  ================================
+step  adder                       writes (x: rf_x, y: rf_y)  also
+====  ==========================  ========================  ================================
+0     (entry)                     x A <- accel, y M <- a    PX, PY <- target, vel; trap <-
+                                                            J == 0; a0 <- A == 0
+1     target - vel (``dv``)       x B, y J (captured)       neg <- dv < 0
+2     0 ± dv (``r``)              R
+3     0 ± a (``ms``)              M                         r0 <- r == 0
+4     ms + J (``up``)             U                         mz <- ms == 0; msn <- ms < 0
+5     A - up (trapezoid: A - r)   x J, y B (captured)       le_a; up_nn <- up >= 0
+6     B + M (``bm``)              BM
+7     R - bm                                                hold <- r >= bm
+8     (r - bm) - U                x V (captured)            rise <- r - bm >= up
+9     M - J                       T                         ms_ge_j
+10    R - J                                                 r_lt_j; m' picked (M, Z, U or T)
+                                                            with its zero test
+11    B - m'                      BN                        brake' picked (B, Z, BM or BN);
+                                                            applied picked (A, R, J or m')
+12    applied - R                                           snap
+13    applied + 0                                           (PY = applied for step 14)
+14    V ± (r if snap else         x V                       vz <- the sum's low 46 bits are
+      applied)                                              0
+15    0 ± m' (0 on an S-curve                               (PX = a')
+      snap)
+16    (result)                                              vel_next = rf_x V, brake_next =
+                                                            rf_y brake' (Z on an S-curve
+                                                            snap), a_next = PX
+====  ==========================  ========================  ================================
 
-The step is a one-hot register, every flag a flip-flop, and the adder reads two operand
-registers loaded in the step before (from the sum itself where a step reads the result of the
-one before), so only the carry chain lies between two flip-flops, with a LUT level or two
-behind it. (Step 13 is idle so that step 14's operand comes from the snap flip-flop, not from
-step 12's carry chain.)
+Word ``Z`` is never written: it reads 0 (the files' initial value). The trapezoid
+(``J == 0``) runs the same steps: its ``m'`` is ``ms`` (so ``a' = a``), its ``brake'`` is
+``brake``, its ``applied`` is ``A`` and its snap is ``A == 0 or r <= A``.
 
-The trapezoid (``J == 0``) runs the same steps: its ``m'`` is ``ms`` (so ``a' = a``), its
-``brake'`` is ``brake``, its ``applied`` is ``A`` and its snap is ``A == 0 or r <= A``.
+Between two flip-flops there is a block RAM's read port (or a bypass register), one LUT
+(the operand select, with the subtract's inversion) and the carry chain, then the register
+file's write select. On the 4-axis iCE40 build this unit costs 899 LUT4 and 8 of the 32
+block RAMs (the flip-flop version: 1,668 LUT4).
 """
 
 from __future__ import annotations
 
-from amaranth import Cat, Const, Module, Mux, Signal, signed
+from amaranth import Module, Mux, Signal, signed
 from amaranth.lib import wiring
+from amaranth.lib.memory import Memory
 
 from sw.formats import VEL_ACC
 
-from .ramp import RAMP_ACCEL_W, RAMP_JERK_W, RAMP_W, ramp_unit_members
+from .ramp import RAMP_JERK_W, RAMP_W, ramp_unit_members
 
 __all__ = ["SEQ_RAMP_LATENCY", "SeqRamp"]
 
@@ -76,6 +88,8 @@ SEQ_RAMP_LATENCY = 16
 
 _W = 52  # every intermediate value of the rule fits (|d - up| < 2**51)
 _STEPS = SEQ_RAMP_LATENCY - 1  # steps 1..15
+# register-file words (Z is never written: it reads 0)
+_Z, _A, _B, _V, _J, _R, _M, _U, _BM, _T, _BN = range(11)
 
 
 class SeqRamp(wiring.Component):
@@ -87,38 +101,58 @@ class SeqRamp(wiring.Component):
     def elaborate(self, platform) -> Module:
         m = Module()
         VW = VEL_ACC.width
-        V, R, M, B, U, BM, T = (Signal(signed(_W), name=n)
-                                for n in ("V", "R", "M", "B", "U", "BM", "T"))
-        A = Signal(RAMP_ACCEL_W)
-        J = Signal(RAMP_JERK_W)
-        stop, axis = Signal(), Signal(4)
         ph = Signal(_STEPS + 1)  # one-hot: ph[k] in step k (0 when idle)
+        go = Signal()
         valid = Signal()
-        vz = Signal(init=1)  # V == 0 out of reset
+        vz = Signal(init=1)  # vel_next == 0 out of reset
+        stop, axis = Signal(), Signal(4)
         # flags, each a flip-flop (so every choice below is made from registers)
         neg, le_a, hold, rise, ms_ge_j, r_lt_j, snap = (
             Signal(name=n) for n in ("neg", "le_a", "hold", "rise", "ms_ge_j", "r_lt_j",
                                      "snap"))
-        trap, a0, r0, u_pos = (Signal(name=n) for n in ("trap", "a0", "r0", "u_pos"))
+        trap, a0, r0, up_nn, msn, mz, m0 = (
+            Signal(name=n) for n in ("trap", "a0", "r0", "up_nn", "msn", "mz", "m0"))
+        mp, ap, bp = (Signal(4, name=n) for n in ("m_ptr", "applied_ptr", "brake_ptr"))
+        # the entry operands read after the entry cycle, captured in it
+        Bc = Signal(RAMP_W, name="brake_in")
+        Jc = Signal(RAMP_JERK_W, name="jerk_in")
+        Vc = Signal(signed(VW), name="vel_in")
 
-        Ax = Cat(A, Const(0, _W - RAMP_ACCEL_W)).as_signed()
-        Jx = Cat(J, Const(0, _W - RAMP_JERK_W)).as_signed()
+        # the register files, one per adder operand (each a block RAM: one read, one write
+        # port); word Z is never written and reads 0
+        m.submodules.rf_x = rf_x = Memory(shape=_W, depth=16, init=[],
+                                          attrs={"ram_style": "block"})
+        m.submodules.rf_y = rf_y = Memory(shape=_W, depth=16, init=[],
+                                          attrs={"ram_style": "block"})
+        xr, xw = rf_x.read_port(), rf_x.write_port()
+        yr, yw = rf_y.read_port(), rf_y.write_port()
 
-        # the adder: S = Xr + (Yr ^ sub) + sub on operand registers, each loaded in the step
-        # before (with the sum itself where a step reads the one before's result), so that
-        # only the carry chain sits between two flip-flops
-        Xr, Yr = Signal(signed(_W)), Signal(signed(_W))
-        sub = Signal()
-        S = Signal(signed(_W))
-        m.d.comb += S.eq(Xr + Mux(sub, ~Yr, Yr) + sub)
+        # the adder: S = X + (Y ^ sub) + sub, each operand a register-file word read in the
+        # step before or the bypass register PX / PY (the sum of the step before; at the
+        # entry the target and the velocity)
+        PX, PY = Signal(signed(_W), name="PX"), Signal(signed(_W), name="PY")
+        xb, yb, sub = Signal(), Signal(), Signal()
+        X, Y, S = Signal(signed(_W)), Signal(signed(_W)), Signal(signed(_W))
+        m.d.comb += [
+            go.eq(self.in_valid & ~self.flush),
+            X.eq(Mux(xb, PX, xr.data.as_signed())),
+            Y.eq(Mux(yb, PY, yr.data.as_signed())),
+            S.eq(X + Mux(sub, ~Y, Y) + sub),
+        ]
         s_neg = S[_W - 1]
+        with m.If(go):
+            m.d.sync += [PX.eq(self.target), PY.eq(self.vel)]
+        with m.Else():
+            m.d.sync += [PX.eq(S), PY.eq(S)]
+        px_zero = Signal()
+        m.d.comb += px_zero.eq(PX == 0)
 
         # entry and sequencing
-        with m.If(self.in_valid & ~self.flush):
+        with m.If(go):
             m.d.sync += [
-                V.eq(self.vel), R.eq(self.target), M.eq(self.a), B.eq(self.brake),
-                A.eq(self.accel), J.eq(self.jerk), stop.eq(self.in_stop),
-                axis.eq(self.in_axis), ph.eq(0b10),
+                Bc.eq(self.brake), Jc.eq(self.jerk), Vc.eq(self.vel),
+                stop.eq(self.in_stop), axis.eq(self.in_axis), ph.eq(0b10),
+                trap.eq(self.jerk == 0), a0.eq(self.accel == 0),
             ]
         with m.Elif(self.flush):
             m.d.sync += ph.eq(0)
@@ -126,87 +160,102 @@ class SeqRamp(wiring.Component):
             m.d.sync += ph.eq(ph << 1)  # past step 15: 0
         m.d.sync += valid.eq(ph[_STEPS] & ~self.flush)
 
-        # m' (step 10), brake' (11) and applied (12): choices among registers and flags
-        ms_neg = M[_W - 1]
+        # m' (step 10), its zero test, brake' (11) and applied (11): register-file words
+        # chosen from the flags (no value is copied)
         raise_ = le_a & rise
         keep = Signal()  # trapezoid (m' = ms, so a' = a; brake' = brake), or hold
         lowered = Signal()
-        m.d.comb += [keep.eq(trap | ~r0 & ~ms_neg & ~raise_ & hold),
-                     lowered.eq(~trap & ~r0 & ~ms_neg & ~raise_ & ~hold)]
-        m_new = Signal(signed(_W))
+        m.d.comb += [keep.eq(trap | ~r0 & ~msn & ~raise_ & hold),
+                     lowered.eq(~trap & ~r0 & ~msn & ~raise_ & ~hold)]
+        mp_now, m0_now = Signal(4), Signal()
         with m.If(keep):
-            m.d.comb += m_new.eq(M)
+            m.d.comb += [mp_now.eq(_M), m0_now.eq(mz)]
         with m.Elif(r0):
-            m.d.comb += m_new.eq(0)
-        with m.Elif(ms_neg):
-            m.d.comb += m_new.eq(Mux(u_pos, 0, U))  # min(up, 0)
-        with m.Elif(raise_):
-            m.d.comb += m_new.eq(U)
-        with m.Else():
-            m.d.comb += m_new.eq(Mux(ms_ge_j, T, 0))  # max(ms - J, 0)
-        # brake' without the lowered case (which is max(brake - m', 0), the sum itself)
-        b_keep = Signal(signed(_W))
-        with m.If(keep):
-            m.d.comb += b_keep.eq(B)
-        with m.Elif(r0 | ms_neg):
-            m.d.comb += b_keep.eq(0)
-        with m.Else():
-            m.d.comb += b_keep.eq(BM)  # raised: brake + ms
-        applied = Signal(signed(_W))
-        # read in step 11 (U holds m' from step 10 on, r_lt_j is set in step 10)
-        m.d.comb += applied.eq(Mux(trap, Ax, Mux(U == 0, Mux(r_lt_j, R, Jx), U)))
+            m.d.comb += [mp_now.eq(_Z), m0_now.eq(1)]
+        with m.Elif(msn):  # min(up, 0)
+            m.d.comb += [mp_now.eq(Mux(up_nn, _Z, _U)), m0_now.eq(up_nn)]
+        with m.Elif(raise_):  # up = ms + J > 0 (ms >= 0, J > 0)
+            m.d.comb += mp_now.eq(_U)
+        with m.Else():  # max(ms - J, 0)
+            m.d.comb += [mp_now.eq(Mux(ms_ge_j, _T, _Z)), m0_now.eq(~ms_ge_j | px_zero)]
+        ap_now = Signal(4)
+        m.d.comb += ap_now.eq(Mux(trap, _A, Mux(m0, Mux(r_lt_j, _R, _J), mp)))
+        bp_now = Signal(4)
+        with m.If(lowered):  # max(brake - m', 0)
+            m.d.comb += bp_now.eq(Mux(s_neg, _Z, _BN))
+        with m.Elif(keep):
+            m.d.comb += bp_now.eq(_B)
+        with m.Elif(r0 | msn):
+            m.d.comb += bp_now.eq(_Z)
+        with m.Else():  # raised: brake + ms
+            m.d.comb += bp_now.eq(_BM)
+        snap_zero = snap & ~trap  # an S-curve snap: a' = 0 and brake' = 0
 
         with m.If(ph[1]):
-            m.d.sync += [R.eq(S), neg.eq(s_neg), trap.eq(J == 0), a0.eq(A == 0)]
-        with m.If(ph[2]):
-            m.d.sync += R.eq(S)
+            m.d.sync += neg.eq(s_neg)
         with m.If(ph[3]):
-            m.d.sync += [M.eq(S), r0.eq(R == 0)]
+            m.d.sync += r0.eq(px_zero)  # PX = r
         with m.If(ph[4]):
-            m.d.sync += U.eq(Mux(trap, R, S))  # trapezoid: r, for step 5
-        with m.If(ph[5]):
-            m.d.sync += [le_a.eq(~s_neg), u_pos.eq(~U[_W - 1] & (U != 0))]
-        with m.If(ph[6]):
-            m.d.sync += BM.eq(S)
+            m.d.sync += [mz.eq(px_zero), msn.eq(PX[_W - 1])]  # PX = ms
+        with m.If(ph[5]):  # PY = up
+            m.d.sync += [le_a.eq(~s_neg), up_nn.eq(~PY[_W - 1])]
         with m.If(ph[7]):
-            m.d.sync += [T.eq(S), hold.eq(~s_neg)]
+            m.d.sync += hold.eq(~s_neg)
         with m.If(ph[8]):
             m.d.sync += rise.eq(~s_neg)
         with m.If(ph[9]):
-            m.d.sync += [T.eq(S), ms_ge_j.eq(~s_neg)]
-        with m.If(ph[10]):
-            m.d.sync += [r_lt_j.eq(s_neg), U.eq(m_new)]
+            m.d.sync += ms_ge_j.eq(~s_neg)
+        with m.If(ph[10]):  # PX = ms - J
+            m.d.sync += [r_lt_j.eq(s_neg), mp.eq(mp_now), m0.eq(m0_now)]
         with m.If(ph[11]):
-            m.d.sync += BM.eq(Mux(lowered & ~s_neg, S, Mux(lowered, 0, b_keep)))
-        # step 12 (Xr = applied): S-curve: snap when r == 0 or applied >= 0 and applied >= r,
-        # that is applied - r >= 0 (r >= 0); trapezoid: A == 0 or r <= A. A snap steps by r
-        # (v + sign * r = target).
+            m.d.sync += [ap.eq(ap_now), bp.eq(bp_now)]
+        # S-curve: snap when r == 0 or applied >= r (applied >= 0 then); trapezoid: A == 0
+        # or r <= A. A snap steps by r (v + sign * r = target).
         with m.If(ph[12]):
-            m.d.sync += [T.eq(Xr), snap.eq(Mux(trap, a0 | le_a, r0 | ~s_neg))]
+            m.d.sync += snap.eq(Mux(trap, a0 | le_a, r0 | ~s_neg))
         with m.If(ph[14]):
-            m.d.sync += [V.eq(S), vz.eq(S[:VW] == 0)]
-        with m.If(ph[15]):
-            m.d.sync += M.eq(Mux(snap & ~trap, 0, S))
-            with m.If(snap & ~trap):
-                m.d.sync += BM.eq(0)
+            m.d.sync += vz.eq(S[:VW] == 0)
 
-        # the operands of step k + 1, loaded in step k (at the entry: step 1's)
-        x_next = _and_or([(ph[3] | ph[7], S), (ph[4], Ax), (ph[5] | ph[10], B),
-                          (ph[6] | ph[9], R), (ph[8], M), (ph[11], applied), (ph[13], V)])
-        y_next = _and_or([(ph[1] | ph[6] | ph[4] & ~trap, S), (ph[4] & trap | ph[11], R),
-                          (ph[2] | ph[5], M), (ph[3] | ph[8] | ph[9], Jx),
-                          (ph[7] | ph[14], U), (ph[10], m_new), (ph[13] & snap, R),
-                          (ph[13] & ~snap, T)])
-        sub_next = Mux(ph[1], s_neg, Mux(ph[2] | ph[13] | ph[14], neg, ~(ph[3] | ph[5])))
-        with m.If(self.in_valid & ~self.flush):
-            m.d.sync += [Xr.eq(self.target), Yr.eq(self.vel), sub.eq(1)]
+        # the operands of step k + 1, chosen in step k: (X word, X bypass, Y word, Y bypass,
+        # subtract); the words are read in step k, the bypass registers hold step k's sum
+        x_addr, y_addr = Signal(4), Signal(4)
+        with m.If(go):
+            m.d.sync += [xb.eq(1), yb.eq(1), sub.eq(1)]  # target - vel
         with m.Else():
-            m.d.sync += [Xr.eq(x_next), Yr.eq(y_next), sub.eq(sub_next)]
+            m.d.sync += [xb.eq(ph[3] | ph[7]),
+                         yb.eq(ph[1] | ph[4] & ~trap | ph[6] | ph[13] & ~snap),
+                         sub.eq(Mux(ph[1], s_neg,
+                                    Mux(ph[2] | ph[13] | ph[14], neg,
+                                        ~(ph[3] | ph[5] | ph[12]))))]
+        m.d.comb += [
+            x_addr.eq(_pick([(ph[4], _A), (ph[5] | ph[10], _B), (ph[6] | ph[9], _R),
+                             (ph[8], _M), (ph[11], ap_now), (ph[12], ap),
+                             (ph[13] | ph[15], _V)])),
+            y_addr.eq(_pick([(ph[2] | ph[5], _M), (ph[3] | ph[8] | ph[9], _J),
+                             (ph[4] | ph[11] | ph[13], _R), (ph[7], _U), (ph[10], mp_now),
+                             (ph[14] & ~snap_zero, mp), (ph[15] & ~snap_zero, bp)])),
+            xr.addr.eq(x_addr), yr.addr.eq(y_addr),
+        ]
+
+        # the writes: a step's sum, or an entry operand in a step whose sum is not kept
+        m.d.comb += [
+            xw.en.eq(go | ph[1] | ph[2] | ph[3] | ph[4] | ph[5] | ph[6] | ph[8] | ph[9]
+                     | ph[11] | ph[14]),
+            xw.addr.eq(_pick([(go, _A), (ph[1], _B), (ph[2], _R), (ph[3], _M), (ph[4], _U),
+                              (ph[5], _J), (ph[6], _BM), (ph[8], _V), (ph[9], _T),
+                              (ph[11], _BN), (ph[14], _V)])),
+            xw.data.eq(Mux(go, self.accel,
+                           Mux(ph[1], Bc, Mux(ph[5], Jc, Mux(ph[8], Vc, S))))),
+            yw.en.eq(go | ph[1] | ph[2] | ph[3] | ph[4] | ph[5] | ph[6] | ph[9] | ph[11]),
+            yw.addr.eq(_pick([(go, _M), (ph[1], _J), (ph[2], _R), (ph[3], _M), (ph[4], _U),
+                              (ph[5], _B), (ph[6], _BM), (ph[9], _T), (ph[11], _BN)])),
+            yw.data.eq(Mux(go, self.a, Mux(ph[1], Jc, Mux(ph[5], Bc, S)))),
+        ]
 
         m.d.comb += [
             self.out_valid.eq(valid), self.out_stop.eq(stop), self.out_axis.eq(axis),
-            self.vel_next.eq(V[:VW]), self.vel_next_zero.eq(vz),
-            self.a_next.eq(M[:RAMP_W]), self.brake_next.eq(BM[:RAMP_W]),
+            self.vel_next.eq(xr.data[:VW]), self.vel_next_zero.eq(vz),
+            self.a_next.eq(PX[:RAMP_W]), self.brake_next.eq(yr.data[:RAMP_W]),
             self.next_valid.eq(ph[_STEPS] & ~self.flush), self.next_stop.eq(stop),
             # the velocity is final from step 14 on: its zero flag is a flip-flop already
             self.next_axis.eq(axis), self.next_zero.eq(vz),
@@ -214,8 +263,8 @@ class SeqRamp(wiring.Component):
         return m
 
 
-def _and_or(terms: list[tuple[object, object]]) -> object:
-    """The OR of ``value if enable else 0`` (one-hot enables)."""
+def _pick(terms: list[tuple[object, object]]) -> object:
+    """The OR of ``value if enable else 0`` (one-hot enables; none: word Z)."""
     out = 0
     for en, value in terms:
         out = out | Mux(en, value, 0)
