@@ -83,10 +83,14 @@ def _group_name(reg: Register) -> str:
     return (reg.wide or reg.name).lower()
 
 
-def _members(regmap: RegisterMap, external_w1c: frozenset[str]) -> dict[str, Out]:
-    """One port group per register (one per 64-bit pair), one member per field."""
+def _members(regmap: RegisterMap, external_w1c: frozenset[str],
+             ram_only: frozenset[str] = frozenset()) -> dict[str, Out]:
+    """One port group per register (one per 64-bit pair), one member per field; none for
+    the ``ram_only`` registers."""
     groups: dict[str, Out] = {}
     for reg in regmap:
+        if reg.name in ram_only:
+            continue
         if reg.wide is not None:
             if reg.half == 1:
                 continue
@@ -156,6 +160,12 @@ class CSRBank(wiring.Component):
         per shadow (the 4-axis map: a 256 x 32 RAM, two iCE40 SB_RAM40_4K or one ECP5 DP16KD,
         for ~460 LUT4 and ~65 FF less). Same behaviour in every cycle either way;
         ``r_data`` is an OR of registers (and the RAM's output), a few LUTs deep.
+    ram_only : iterable of str
+        Registers kept only in the read-back RAM (no flip-flops, no port group): the fabric
+        reads them through ``ram_rd<k>`` (needs ``readback_ram``; each must be a whole-byte
+        ``RW`` register with reset value 0).
+    ram_read_ports : int
+        Number of ``ram_rd<k>`` ports (default 0). Each port is another copy of the RAM.
 
     Members
     -------
@@ -180,6 +190,12 @@ class CSRBank(wiring.Component):
           ``stb``, a one-cycle pulse per write with at least one enabled byte (so a written 0
           is seen too), both on the cycle after ``w_stb``.
 
+    ram_rd<k> : Out(Signature)
+        ``addr`` input (a word address, ``offset // 4``) and ``data`` output: in the cycle
+        after ``addr``, the value the register at ``addr`` had in that cycle, as its
+        flip-flops would (a write takes effect on the cycle after ``w_stb``); 0 for a word
+        that holds no ``ram_only`` register, and in the cycle after a reset.
+
     A read of ``<pair>_LO`` latches the fabric's high half into a shadow that the next read of
     ``<pair>_HI`` returns (64-bit atomic read). A write of an ``RW`` ``<pair>_LO`` goes to a
     holding register that the next ``<pair>_HI`` write commits together with the high half.
@@ -192,6 +208,8 @@ class CSRBank(wiring.Component):
         external_w1c: Iterable[str] = (),
         readback_ram: bool = True,
         predecoded_writes: bool = False,
+        ram_only: Iterable[str] = (),
+        ram_read_ports: int = 0,
     ) -> None:
         if not isinstance(regmap, RegisterMap):
             raise TypeError(f"Register map must be a RegisterMap, not {regmap!r}")
@@ -216,6 +234,21 @@ class CSRBank(wiring.Component):
             raise TypeError(f"Pre-decoded writes must be a bool, not {predecoded_writes!r}")
         self.readback_ram = readback_ram
         self.predecoded_writes = predecoded_writes
+        self.ram_only = frozenset(ram_only)
+        for name in sorted(self.ram_only):
+            reg = regmap.by_name(name)
+            if not (readback_ram and _mirrorable(reg) and _reset_word(reg) == 0):
+                raise ValueError(
+                    f"RAM-only register must be a whole-byte RW register with reset 0 on a bank "
+                    f"with readback_ram, not {name!r}")
+        if (not isinstance(ram_read_ports, int) or isinstance(ram_read_ports, bool)
+                or not 0 <= ram_read_ports <= (4 if readback_ram else 0)):
+            raise ValueError(f"RAM read ports must be an integer in 0..4 (0 without readback_ram), "
+                             f"not {ram_read_ports!r}")
+        self.ram_read_ports = ram_read_ports
+        abits = self.readback_addr_width(regmap) if readback_ram else 1
+        ram_rd = {f"ram_rd{k}": Out(wiring.Signature({"addr": In(abits), "data": Out(32)}))
+                  for k in range(ram_read_ports)}
         nb = min(_BLOCK_BITS, addr_width)
         self._nb = nb
         # (block, offset) of every register: the address decode's two one-hot halves
@@ -224,7 +257,14 @@ class CSRBank(wiring.Component):
         self._offsets = sorted({o for _, o in self._where.values()})
         sel_w = self.address_lines_width if predecoded_writes else 0
         super().__init__({"bus": In(CSRSignature(addr_width, sel_w)),
-                          **_members(regmap, external)})
+                          **_members(regmap, external, self.ram_only), **ram_rd})
+
+    @staticmethod
+    def readback_addr_width(regmap: RegisterMap) -> int:
+        """Word-address bits of the read-back RAM (and of ``ram_rd<k>.addr``)."""
+        words = [r.offset // 4 for r in regmap if _mirrorable(r)]
+        words += [w.hi.offset // 4 for w in regmap.wide.values() if w.access is Access.R]
+        return max(words, default=0).bit_length() or 1
 
     @property
     def address_lines_width(self) -> int:
@@ -360,6 +400,8 @@ class CSRBank(wiring.Component):
         for reg in regs:
             hit = Signal(name=f"{reg.name.lower()}_w_hit")
             m.d.comb += hit.eq(bus.w_stb & sel_w[reg.name])
+            if reg.name in self.ram_only:  # stored in the read-back RAM only
+                continue
             self._write_rw(m, reg, hit, pending_lo)
             if reg.wide is None:
                 self._strobes_and_flags(m, reg, hit, wd)
@@ -438,6 +480,20 @@ class CSRBank(wiring.Component):
         with m.If(bus.r_stb):
             m.d.sync += ram_valid.eq(was_written)
         m.d.comb += bus.r_data.eq(r_word | (rp.data & ram_valid.replicate(32)))
+        # the fabric's read ports: copies of the RAM, transparent to its (late) write like the
+        # bus's, so a word read in cycle c is the value of c; a word not written since reset
+        # (or no RAM-only register's) reads 0
+        for k in range(self.ram_read_ports):
+            port = getattr(self, f"ram_rd{k}")
+            fp = mem.read_port(transparent_for=(wp,))
+            on, on_q = Signal(name=f"ram_rd{k}_on"), Signal(name=f"ram_rd{k}_on_q")
+            m.d.comb += [
+                fp.addr.eq(port.addr),
+                on.eq(Cat(*((port.addr == words[n]) & written[n]
+                            for n in sorted(self.ram_only))).any()),
+                port.data.eq(fp.data & on_q.replicate(32)),
+            ]
+            m.d.sync += on_q.eq(on)
 
     def _read_bits(
         self, reg: Register, shadow_hi: dict[str, Signal]

@@ -133,9 +133,17 @@ class MotionDatapath(wiring.Component):
     jog_vel : In(signed(32)).array(axes)
         Jog target velocity, format ``VELOCITY`` [steps/tick].
     jog_accel, stop_decel : In(32).array(axes)
-        Format ``ACCEL`` [steps/tick²], 0 = no limit.
+        Format ``ACCEL`` [steps/tick²], 0 = no limit (not on the area-first build).
     jog_jerk : In(32).array(axes)
-        Format ``JERK`` [steps/tick³], 0 = trapezoid.
+        Format ``JERK`` [steps/tick³], 0 = trapezoid (not on the area-first build).
+    ramp_cfg_axis, ramp_cfg_stop : Out(range(axes)), Out(1)
+        Area-first build only, instead of the three above: the axis entering the ramp in
+        this cycle (when one does) and its mode, 1 = stop.
+    ramp_accel, ramp_jerk : In(32), In(32)
+        Area-first build only: in the cycle after an entry, the values of that axis'
+        ``stop_decel`` (``ramp_cfg_stop``) or ``jog_accel``, and of its ``jog_jerk``, as
+        they were in the entry cycle (the top reads them from the bank's block RAM; the same
+        rules as the arrays on the other build).
     vmax : In(32).array(axes)
         Format ``VMAX``: largest |increment| accepted [steps/tick].
     step_len, step_space, dir_setup, dir_hold : In(16).array(axes)
@@ -184,15 +192,20 @@ class MotionDatapath(wiring.Component):
                 f"{SEQ_RAMP_LATENCY} ramp cycles), not {tick_log2!r}")
         assert (1 << tick_log2) > axes + RAMP_LATENCY  # a ramp sequence ends within its tick
         tw = STEP_TIMING.width
+        if self.area_first:  # the ramp's configuration, read from the bank's block RAM
+            ramp_cfg = {"ramp_cfg_axis": Out(range(max(axes, 2))), "ramp_cfg_stop": Out(1),
+                        "ramp_accel": In(ACCEL.width), "ramp_jerk": In(JERK.width)}
+        else:
+            ramp_cfg = {"jog_accel": In(ACCEL.width).array(axes),
+                        "jog_jerk": In(JERK.width).array(axes),
+                        "stop_decel": In(ACCEL.width).array(axes)}
         super().__init__({
             "word_data": In(32), "word_stb": In(1),
             "start": In(1), "stop": In(1), "abort": In(1), "kill": In(1),
             "stop_request": In(1), "clear_flags": In(4),
             "jog_start": In(axes), "jog_stop": In(axes),
             "jog_vel": In(signed(VELOCITY.width)).array(axes),
-            "jog_accel": In(ACCEL.width).array(axes),
-            "jog_jerk": In(JERK.width).array(axes),
-            "stop_decel": In(ACCEL.width).array(axes),
+            **ramp_cfg,
             "vmax": In(VMAX.width).array(axes),
             "step_len": In(tw).array(axes), "step_space": In(tw).array(axes),
             "dir_setup": In(tw).array(axes), "dir_hold": In(tw).array(axes),
@@ -380,8 +393,11 @@ class MotionDatapath(wiring.Component):
         with m.Switch(cur):
             for i in range(n):
                 with m.Case(i):
-                    m.d.comb += [rp.vel.eq(ip[i].vel), sel_accel.eq(self.jog_accel[i]),
-                                 sel_decel.eq(self.stop_decel[i]), sel_jerk.eq(self.jog_jerk[i])]
+                    m.d.comb += rp.vel.eq(ip[i].vel)
+                    if not self.area_first:
+                        m.d.comb += [sel_accel.eq(self.jog_accel[i]),
+                                     sel_decel.eq(self.stop_decel[i]),
+                                     sel_jerk.eq(self.jog_jerk[i])]
         # The S-curve state and the targets are cleared through one flag per axis (r_on,
         # t_on) rather than in their own flip-flops: the state machine's clear decisions
         # reach 2 * n flags, not ~570 flip-flops. A cleared value reads 0 here, where the
@@ -413,11 +429,22 @@ class MotionDatapath(wiring.Component):
                 rp.brake.eq(_and_or([(a_en[i], rb[i]) for i in range(n)])),
                 sel_target.eq(_and_or([(t_en[i], target[i]) for i in range(n)])),
             ]
-        with m.If(ramp_stop):
-            m.d.comb += [rp.target.eq(0), rp.accel.eq(sel_decel << 6)]
-        with m.Else():
-            m.d.comb += [rp.target.eq(sel_target), rp.accel.eq(sel_accel << 6),
-                         rp.jerk.eq(sel_jerk)]
+        if self.area_first:
+            # the entering axis and mode ask for its STOP_DECEL or JOG_ACCEL and its JOG_JERK
+            # (of the entry cycle), which arrive a cycle later, when SeqRamp reads them
+            cfg_stop = Signal()
+            m.d.sync += cfg_stop.eq(ramp_stop)
+            m.d.comb += [
+                self.ramp_cfg_axis.eq(cur), self.ramp_cfg_stop.eq(ramp_stop),
+                rp.target.eq(Mux(ramp_stop, 0, sel_target)), rp.accel.eq(self.ramp_accel << 6),
+                rp.jerk.eq(Mux(cfg_stop, 0, self.ramp_jerk)),
+            ]
+        else:
+            with m.If(ramp_stop):
+                m.d.comb += [rp.target.eq(0), rp.accel.eq(sel_decel << 6)]
+            with m.Else():
+                m.d.comb += [rp.target.eq(sel_target), rp.accel.eq(sel_accel << 6),
+                             rp.jerk.eq(sel_jerk)]
         with m.If(ramp_on):
             m.d.sync += seq.eq(Mux(cur == n - 1, 0, cur + 1))
         # results landing. A result that lands in a kill / abort cycle (the pipeline's flush

@@ -11,15 +11,16 @@ The result is the same integer function (``sim.model.ramp.ramp_tick``, low bits 
 ports), so only the datapath's sequencing differs: axis ``i`` enters in cycle
 ``tick + SEQ_RAMP_LATENCY * i``.
 
-Ports as :class:`hdl.ramp.RampPipeline`'s. The operands are read in the entry cycle only
-(``brake``, ``jerk`` and ``vel`` are kept in flip-flops, the others go straight to a
-register file or a bypass register). ``vel_next``, ``a_next`` and ``brake_next`` hold the
-result only in the cycle with ``out_valid``, the ``next_*`` tags in the cycle before it,
-which is where the datapath reads them; in between they carry intermediate values (the
-``next_*`` tags describe the axis in flight). ``flush`` in cycle ``f`` drops the axis that
-entered in cycles ``f - SEQ_RAMP_LATENCY + 1 .. f``; a result already on the outputs in
-``f`` keeps ``out_valid``. ``in_valid`` while an axis is in flight is not allowed (the
-datapath's sequencer never does it).
+Ports as :class:`hdl.ramp.RampPipeline`'s. Each operand is read once: ``accel`` and
+``jerk`` in the cycle after the entry (the datapath reads them from block RAM), the others in
+the entry cycle. ``brake``, ``vel`` and ``jerk`` are then kept in flip-flops, the rest goes
+straight to a register file or a bypass register. ``vel_next``, ``a_next`` and
+``brake_next`` hold the result only in the cycle with ``out_valid``, the ``next_*`` tags in
+the cycle before it, which is where the datapath reads them; in between they carry
+intermediate values (the ``next_*`` tags describe the axis in flight). ``flush`` in cycle
+``f`` drops the axis that entered in cycles ``f - SEQ_RAMP_LATENCY + 1 .. f``; a result
+already on the outputs in ``f`` keeps ``out_valid``. ``in_valid`` while an axis is in flight
+is not allowed (the datapath's sequencer never does it).
 
 The schedule: every step is one add or subtract ``X ± Y``. ``X`` is a word of register file
 ``rf_x`` or the bypass register ``PX``, ``Y`` a word of ``rf_y`` or ``PY``; the words are
@@ -34,9 +35,9 @@ step reads, so no value is copied. Names follow :mod:`sim.model.ramp` (``r = |ta
 ====  ==========================  ========================  ================================
 step  adder                       writes (x: rf_x, y: rf_y)  also
 ====  ==========================  ========================  ================================
-0     (entry)                     x A <- accel, y M <- a    PX, PY <- target, vel; trap <-
-                                                            J == 0; a0 <- A == 0
-1     target - vel (``dv``)       x B, y J (captured)       neg <- dv < 0
+0     (entry)                     x B <- brake, y M <- a    PX, PY <- target, vel
+1     target - vel (``dv``)       x A <- accel, y J <- jerk neg <- dv < 0; trap <- J == 0;
+                                  (their cycle)             a0 <- A == 0
 2     0 ± dv (``r``)              R
 3     0 ± a (``ms``)              M                         r0 <- r == 0
 4     ms + J (``up``)             U                         mz <- ms == 0; msn <- ms < 0
@@ -93,7 +94,14 @@ _Z, _A, _B, _V, _J, _R, _M, _U, _BM, _T, _BN = range(11)
 
 
 class SeqRamp(wiring.Component):
-    """One ramp tick in :data:`SEQ_RAMP_LATENCY` cycles on one adder (see the module doc)."""
+    """One ramp tick in :data:`SEQ_RAMP_LATENCY` cycles on one adder (see the module doc).
+
+    ``accel`` and ``jerk`` (:attr:`late_operands`) are read in the cycle after ``in_valid``,
+    the other operands with it: the datapath reads those two from a block RAM.
+    """
+
+    #: The operands read one cycle after the entry (with ``in_valid``: the others).
+    late_operands = ("accel", "jerk")
 
     def __init__(self) -> None:
         super().__init__(ramp_unit_members())
@@ -150,9 +158,8 @@ class SeqRamp(wiring.Component):
         # entry and sequencing
         with m.If(go):
             m.d.sync += [
-                Bc.eq(self.brake), Jc.eq(self.jerk), Vc.eq(self.vel),
+                Bc.eq(self.brake), Vc.eq(self.vel),
                 stop.eq(self.in_stop), axis.eq(self.in_axis), ph.eq(0b10),
-                trap.eq(self.jerk == 0), a0.eq(self.accel == 0),
             ]
         with m.Elif(self.flush):
             m.d.sync += ph.eq(0)
@@ -191,8 +198,9 @@ class SeqRamp(wiring.Component):
             m.d.comb += bp_now.eq(_BM)
         snap_zero = snap & ~trap  # an S-curve snap: a' = 0 and brake' = 0
 
-        with m.If(ph[1]):
-            m.d.sync += neg.eq(s_neg)
+        with m.If(ph[1]):  # accel and jerk come a cycle after the entry
+            m.d.sync += [neg.eq(s_neg), Jc.eq(self.jerk),
+                         trap.eq(self.jerk == 0), a0.eq(self.accel == 0)]
         with m.If(ph[3]):
             m.d.sync += r0.eq(px_zero)  # PX = r
         with m.If(ph[4]):
@@ -241,15 +249,15 @@ class SeqRamp(wiring.Component):
         m.d.comb += [
             xw.en.eq(go | ph[1] | ph[2] | ph[3] | ph[4] | ph[5] | ph[6] | ph[8] | ph[9]
                      | ph[11] | ph[14]),
-            xw.addr.eq(_pick([(go, _A), (ph[1], _B), (ph[2], _R), (ph[3], _M), (ph[4], _U),
+            xw.addr.eq(_pick([(go, _B), (ph[1], _A), (ph[2], _R), (ph[3], _M), (ph[4], _U),
                               (ph[5], _J), (ph[6], _BM), (ph[8], _V), (ph[9], _T),
                               (ph[11], _BN), (ph[14], _V)])),
-            xw.data.eq(Mux(go, self.accel,
-                           Mux(ph[1], Bc, Mux(ph[5], Jc, Mux(ph[8], Vc, S))))),
+            xw.data.eq(Mux(go, self.brake,
+                           Mux(ph[1], self.accel, Mux(ph[5], Jc, Mux(ph[8], Vc, S))))),
             yw.en.eq(go | ph[1] | ph[2] | ph[3] | ph[4] | ph[5] | ph[6] | ph[9] | ph[11]),
             yw.addr.eq(_pick([(go, _M), (ph[1], _J), (ph[2], _R), (ph[3], _M), (ph[4], _U),
                               (ph[5], _B), (ph[6], _BM), (ph[9], _T), (ph[11], _BN)])),
-            yw.data.eq(Mux(go, self.a, Mux(ph[1], Jc, Mux(ph[5], Bc, S)))),
+            yw.data.eq(Mux(go, self.a, Mux(ph[1], self.jerk, Mux(ph[5], Bc, S)))),
         ]
 
         m.d.comb += [

@@ -24,6 +24,9 @@ from .watchdog import Watchdog
 
 __all__ = ["AXI_ADDR_WIDTH", "MotionCore"]
 
+#: The registers the area-first ramp reads from the bank's block RAM.
+_RAMP_REGS = ("JOG_ACCEL", "JOG_JERK", "STOP_DECEL")
+
 AXI_ADDR_WIDTH = 12
 """Byte-address bits of the AXI4-Lite slave (a 4 KiB window)."""
 
@@ -46,8 +49,11 @@ class MotionCore(wiring.Component):
     fifo_depth : int
         Segment FIFO depth [records], a power of two (default 256).
     area_first : int
-        1: the area-first blocks (see :class:`hdl.datapath.MotionDatapath`), same behaviour
-        in every cycle; 0 (default): the timing-first ones.
+        1: the area-first blocks (see :class:`hdl.datapath.MotionDatapath`), with
+        ``JOG_ACCEL``, ``JOG_JERK`` and ``STOP_DECEL`` kept only in the bank's read-back RAM
+        (``CSRBank(ram_only=...)``), which the ramp reads; 0 (default): the timing-first
+        blocks, every register in flip-flops. The same behaviour in every cycle either way,
+        but for the ramp's schedule (:class:`hdl.ramp_seq.SeqRamp`).
 
     Members
     -------
@@ -105,9 +111,14 @@ class MotionCore(wiring.Component):
     def elaborate(self, platform: object) -> Module:
         m = Module()
         n = self.axes
+        # area-first: the ramp's registers live in the bank's read-back RAM only, read by
+        # the datapath through two more copies of it (no flip-flops, no 4:1 multiplexers)
+        ram_only = [f"AXIS{i}_{r}" for i in range(n) for r in _RAMP_REGS] if self.area_first \
+            else []
         m.submodules.bank = bank = CSRBank(self.regmap, AXI_ADDR_WIDTH - 2,
                                            external_w1c=["FAULT", "MATERIAL_EVENT"],
-                                           predecoded_writes=True)
+                                           predecoded_writes=True, ram_only=ram_only,
+                                           ram_read_ports=2 if self.area_first else 0)
         m.submodules.axil = axil = AXI4LiteSlave(AXI_ADDR_WIDTH, bank)
         m.submodules.datapath = dp = self._datapath
         m.submodules.inputs = cond = InputConditioner(n)
@@ -231,9 +242,18 @@ class MotionCore(wiring.Component):
                 dp.step_space[i].eq(a("STEP_SPACE").cycles),
                 dp.dir_setup[i].eq(a("DIR_SETUP").cycles),
                 dp.dir_hold[i].eq(a("DIR_HOLD").cycles),
-                dp.jog_vel[i].eq(a("JOG_VEL").value), dp.jog_accel[i].eq(a("JOG_ACCEL").value),
-                dp.jog_jerk[i].eq(a("JOG_JERK").value),
-                dp.stop_decel[i].eq(a("STOP_DECEL").value), dp.vmax[i].eq(a("VMAX").value),
+            ]
+            if self.area_first:
+                m.d.comb += dp.jog_vel[i].eq(a("JOG_VEL").value)
+            else:
+                m.d.comb += [
+                    dp.jog_vel[i].eq(a("JOG_VEL").value),
+                    dp.jog_accel[i].eq(a("JOG_ACCEL").value),
+                    dp.jog_jerk[i].eq(a("JOG_JERK").value),
+                    dp.stop_decel[i].eq(a("STOP_DECEL").value),
+                ]
+            m.d.comb += [
+                dp.vmax[i].eq(a("VMAX").value),
                 a("POS").steps.eq(dp.pos[i]), a("VEL").value.eq(dp.vel[i]),
             ]
             st = a("AXIS_STATUS")
@@ -248,4 +268,17 @@ class MotionCore(wiring.Component):
             jog_start.append(a("AXIS_CTRL").jog_start)
             jog_stop.append(a("AXIS_CTRL").jog_stop)
         m.d.comb += [dp.jog_start.eq(Cat(*jog_start)), dp.jog_stop.eq(Cat(*jog_stop))]
+        if self.area_first:
+            def word(i: int, reg: str) -> int:
+                return self.regmap.by_name(f"AXIS{i}_{reg}").offset >> 2
+
+            with m.Switch(dp.ramp_cfg_axis):
+                for i in range(n):
+                    with m.Case(i):
+                        m.d.comb += [
+                            bank.ram_rd0.addr.eq(Mux(dp.ramp_cfg_stop, word(i, "STOP_DECEL"),
+                                                     word(i, "JOG_ACCEL"))),
+                            bank.ram_rd1.addr.eq(word(i, "JOG_JERK")),
+                        ]
+            m.d.comb += [dp.ramp_accel.eq(bank.ram_rd0.data), dp.ramp_jerk.eq(bank.ram_rd1.data)]
         return m

@@ -405,18 +405,20 @@ def test_read_and_write_in_one_cycle_read_the_old_value(readback_ram: bool) -> N
     run(tb, readback_ram=readback_ram)
 
 
-def _side_by_side(a: CSRBank, b: CSRBank, seed: int, drive_b=None) -> None:
+def _side_by_side(a: CSRBank, b: CSRBank, seed: int, drive_b=None, hook=None) -> None:
     """Run two banks under the same random bus and fabric inputs (resets included) for 1500
     cycles: every output port of ``a`` must match ``b``'s port of the same name on every
     cycle. Reads and writes go to map addresses (and unmapped ones); both strobes at once
     only at one address, as CSRSignature requires. ``drive_b(ctx)`` sets ``b``'s extra
-    inputs after the shared ones."""
+    inputs after the shared ones; ``hook(ctx, rng)`` runs before each tick and returns a
+    check to run after it. Ports of ``a`` that ``b`` lacks are left to ``hook``."""
     rng = random.Random(seed)
     m = Module()
     m.domains.sync = cd = ClockDomain()
     m.submodules.a, m.submodules.b = a, b
     ports_b = {path: pb for path, _, pb in b.signature.flatten(b)}
-    ports = [(pa, ports_b[path], mem.flow) for path, mem, pa in a.signature.flatten(a)]
+    ports = [(pa, ports_b[path], mem.flow) for path, mem, pa in a.signature.flatten(a)
+             if path in ports_b]
     words = [r.offset >> 2 for r in REGMAP] + [u >> 2 for u in UNMAPPED]
     addrs = [(a.bus.addr, b.bus.addr), (a.bus.w_addr, b.bus.w_addr)]
     writes = 0
@@ -439,11 +441,15 @@ def _side_by_side(a: CSRBank, b: CSRBank, seed: int, drive_b=None) -> None:
             if drive_b is not None:
                 drive_b(ctx)
             writes += ctx.get(a.bus.w_stb)
-            ctx.set(cd.rst, rng.random() < 0.01)
+            rst = rng.random() < 0.01
+            ctx.set(cd.rst, rst)
+            after = hook(ctx, rng, rst) if hook is not None else None
             await ctx.tick()
             for pa, pb, flow in ports:
                 if flow is Out and ctx.get(pa) != ctx.get(pb):
                     diffs.append((cycle, pa.name, ctx.get(pa), ctx.get(pb)))
+            if after is not None:
+                diffs += [(cycle, *d) for d in after(ctx)]
         assert not diffs, f"{len(diffs)} differences (cycle, port, a, b), first {diffs[:5]}"
 
     sim = Simulator(m)
@@ -498,3 +504,54 @@ def test_address_lines_encode_like_the_hardware_decoder() -> None:
     mapped = {r.offset >> 2 for r in REGMAP}
     # a mapped word lights exactly one block line and one offset line
     assert all(bin(sw).count("1") == 2 for word, (_, sw) in enumerate(seen) if word in mapped)
+
+
+#: The registers the area-first core keeps in the read-back RAM only.
+RAM_ONLY = [f"AXIS{i}_{n}" for i in range(4) for n in ("JOG_ACCEL", "JOG_JERK", "STOP_DECEL")]
+
+
+def test_ram_only_registers_read_by_the_fabric_as_flip_flops_would_hold_them() -> None:
+    """A bank keeping the ramp registers in RAM only, beside the flip-flop bank under the same
+    random bus traffic and resets: every common port matches every cycle, the bus reads them
+    back alike, and each fabric read port returns, a cycle after its address, the register's
+    value of the address cycle (the flip-flop bank's port then), 0 elsewhere and after a reset
+    cycle."""
+    a = CSRBank(external_w1c=["FAULT"], ram_only=RAM_ONLY, ram_read_ports=2)
+    b = CSRBank(external_w1c=["FAULT"])
+    ram_words = {REGMAP.by_name(n).offset >> 2: b.port(n).value for n in RAM_ONLY}
+    others = [*[r.offset >> 2 for r in REGMAP if r.name not in RAM_ONLY][:20], 15 + 64, 255]
+    seen = {"hit": 0, "nonzero": 0}
+
+    def hook(ctx, rng, rst):
+        expect = []
+        for k in range(2):
+            port = getattr(a, f"ram_rd{k}")
+            word = rng.choice(list(ram_words)) if rng.random() < 0.8 else rng.choice(others)
+            ctx.set(port.addr, word)
+            value = 0 if rst or word not in ram_words else ctx.get(ram_words[word])
+            expect.append((k, word, value))
+
+        def after(ctx):
+            bad = []
+            for k, word, value in expect:
+                got = ctx.get(getattr(a, f"ram_rd{k}").data)
+                seen["hit"] += word in ram_words
+                seen["nonzero"] += value != 0
+                if got != value:
+                    bad.append((f"ram_rd{k} word {word}", got, value))
+            return bad
+        return after
+
+    _side_by_side(a, b, seed=12, hook=hook)
+    assert seen["hit"] > 1500 and seen["nonzero"] > 500, seen
+
+
+def test_ram_only_registers_are_refused_where_they_cannot_work() -> None:
+    with pytest.raises(ValueError, match=r"RAM-only register must be .* not 'AXIS0_STEP_LEN'"):
+        CSRBank(ram_only=["AXIS0_STEP_LEN"])  # reset value 10
+    with pytest.raises(ValueError, match=r"RAM-only register must be .* not 'AXIS0_JOG_ACCEL'"):
+        CSRBank(ram_only=["AXIS0_JOG_ACCEL"], readback_ram=False)
+    with pytest.raises(ValueError, match=r"RAM read ports must be an integer in 0..4 .* not 5"):
+        CSRBank(ram_read_ports=5)
+    with pytest.raises(ValueError, match=r"RAM read ports .* not 1"):
+        CSRBank(ram_read_ports=1, readback_ram=False)

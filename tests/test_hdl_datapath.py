@@ -13,6 +13,7 @@ import random
 from pathlib import Path
 
 import pytest
+from amaranth import Elaboratable, Module, Mux, Signal
 from amaranth.sim import Simulator
 
 from hdl.datapath import MotionDatapath, State
@@ -35,6 +36,31 @@ def setup_inputs(script: dict, axes: int = AXES, vmax: int = VMAX_RAW, timing=No
 
 #: The inputs ``registered_inputs`` delays by one cycle (levels, and the abort strobe).
 REGISTERED = {"kill", "abort", "stop_request", "inhibit_pos", "inhibit_neg"}
+#: The area-first datapath reads these through ``ramp_cfg_*`` (the top: from block RAM).
+RAMP_CFG = ("jog_accel", "jog_jerk", "stop_decel")
+
+
+class RampConfigRegs(Elaboratable):
+    """The ramp configuration of an area-first datapath in flip-flops, as the arrays of the
+    other build: answers ``ramp_cfg_axis`` / ``ramp_cfg_stop`` a cycle later with the values
+    of the request cycle (what the bank's block RAM returns)."""
+
+    def __init__(self, dut: MotionDatapath) -> None:
+        self.dut = dut
+        for name in RAMP_CFG:
+            setattr(self, name, [Signal(32, name=f"{name}{i}") for i in range(dut.axes)])
+
+    def elaborate(self, platform) -> Module:
+        m = Module()
+        dut = m.submodules.dut = self.dut
+        accel, jerk = Signal(32), Signal(32)
+        for i in range(dut.axes):
+            with m.If(dut.ramp_cfg_axis == i):
+                m.d.sync += [accel.eq(Mux(dut.ramp_cfg_stop, self.stop_decel[i],
+                                          self.jog_accel[i])),
+                             jerk.eq(self.jog_jerk[i])]
+        m.d.comb += [dut.ramp_accel.eq(accel), dut.ramp_jerk.eq(jerk)]
+        return m
 
 
 def run_both(script: dict, n_cycles: int, *, axes=AXES, tick_log2=TICK_LOG2, depth=DEPTH,
@@ -45,6 +71,7 @@ def run_both(script: dict, n_cycles: int, *, axes=AXES, tick_log2=TICK_LOG2, dep
     same model)."""
     dut = MotionDatapath(axes, tick_log2, depth, registered_inputs=registered,
                          area_first=area_first)
+    top = RampConfigRegs(dut) if area_first else dut
     model = DatapathModel(axes, tick_log2, depth, area_first=area_first)
     for c in sorted(script):
         for act in script[c]:
@@ -74,7 +101,7 @@ def run_both(script: dict, n_cycles: int, *, axes=AXES, tick_log2=TICK_LOG2, dep
             for act in script.get(c, []):
                 kind = act[0]
                 if kind == "param":
-                    ctx.set(getattr(dut, act[1])[act[3]], act[2])
+                    ctx.set(getattr(top if act[1] in RAMP_CFG else dut, act[1])[act[3]], act[2])
                 elif kind == "level":
                     sig = getattr(dut, act[1])
                     if len(act) > 3 and act[3] is not None:
@@ -107,7 +134,7 @@ def run_both(script: dict, n_cycles: int, *, axes=AXES, tick_log2=TICK_LOG2, dep
         rtl["state"] = ctx.get(dut.state)
         rtl["level"] = ctx.get(dut.fifo_level)
 
-    sim = Simulator(dut)
+    sim = Simulator(top)
     sim.add_clock(1e-6)
     sim.add_testbench(bench)
     if os.environ.get("WAVES", "0") not in ("", "0"):
@@ -266,6 +293,38 @@ def test_jog_trapezoid_and_scurve_inhibit(area_first):
     rtl, model = run_both(script, 1500 * f, area_first=area_first, tick_log2=k)
     compare(rtl, model)
     assert len(rtl["rises"][0]) > 20 and len(rtl["rises"][1]) > 20
+
+
+@pytest.mark.parametrize("offset", [-1, 0, 1])
+@pytest.mark.parametrize("area_first", [False, True], ids=["timing", "area"])
+def test_ramp_config_written_around_each_entry(area_first, offset):
+    """``jog_accel``, ``jog_jerk`` and ``stop_decel`` of axis 1 change one cycle before, in
+    and one cycle after each of its ramp entries, through a jog and a stop: the ramp uses the
+    values of its entry cycle (on the area-first build they come from block RAM a cycle
+    later, and must still be those)."""
+    k = 6 if area_first else TICK_LOG2
+    period = 1 << k
+    entry1 = period - 1 + (16 if area_first else 1)  # axis 1 enters tick + 16 (area) or + 1
+    script: dict = {}
+    setup_inputs(script)
+    script[0] += [("param", "jog_vel", D1.to_int(2.5), 0),
+                  ("param", "jog_vel", D1.to_int(-3.0), 1),
+                  ("param", "jog_accel", D2.to_int(0.2), 0),
+                  ("param", "stop_decel", D2.to_int(0.3), 0)]
+    script.setdefault(3, []).append(("strobe", "jog_start", 0b11))
+    rng = random.Random(offset + 7 * area_first)
+    ticks = 60
+    for t in range(ticks):
+        c = entry1 + t * period + offset
+        name = ("jog_accel", "jog_jerk", "stop_decel")[t % 3]
+        value = {"jog_accel": D2.to_int(rng.choice([0.0, 0.05, 0.4, 1.5])),
+                 "jog_jerk": rng.choice([0, JERK.to_int(0.01), JERK.to_int(0.2)]),
+                 "stop_decel": D2.to_int(rng.choice([0.0, 0.1, 0.6]))}[name]
+        script.setdefault(c, []).append(("param", name, value, 1))
+    script.setdefault(40 * period + 5, []).append(("strobe", "stop"))
+    rtl, model = run_both(script, (ticks + 4) * period, area_first=area_first, tick_log2=k)
+    compare(rtl, model)
+    assert len(rtl["rises"][1]) > 20, len(rtl["rises"][1])
 
 
 #: Stop moments around a tick (tick cycle = phase T - 1): the ramp feeds axis i in cycle

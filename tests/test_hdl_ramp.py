@@ -60,29 +60,27 @@ def run_pipeline(ops: list[Op | None], flush: set[int] = frozenset(), unit: type
     ``latency``, assert ``flush`` in the cycles of ``flush``; return the outputs of every cycle
     up to ``len(ops) + latency``."""
     dut = unit()
+    late = getattr(unit, "late_operands", ())  # read a cycle after the entry
     outs: list[dict] = []
 
     async def bench(ctx):
+        garbage = {"vel": lambda c: (c * 0x1234567) & VEL_MAX,
+                   "target": lambda c: -((c * 0x7654321) & VEL_MAX),
+                   "a": lambda c: -c, "brake": lambda c: (c * 0x55555) & B_MAX,
+                   "accel": lambda c: (c * 0x3333) & ACCEL_MAX,
+                   "jerk": lambda c: (c * 0x777) & JERK_MAX}
         for c in range(len(ops) + latency + 1):
             op = ops[c] if c < len(ops) else None
+            prev = ops[c - 1] if 0 < c <= len(ops) else None
             ctx.set(dut.in_valid, int(op is not None))
             ctx.set(dut.flush, int(c in flush))
-            if op is not None:
-                for name in ("vel", "target", "accel", "jerk", "a", "brake"):
-                    ctx.set(getattr(dut, name), getattr(op, name))
-                ctx.set(dut.in_stop, op.stop)
-                ctx.set(dut.in_axis, op.axis)
-            else:
-                # garbage on every operand port must not matter while in_valid is low (the
-                # sequential unit must have taken its operands in the entry cycle)
-                ctx.set(dut.vel, (c * 0x1234567) & VEL_MAX)
-                ctx.set(dut.target, -((c * 0x7654321) & VEL_MAX))
-                ctx.set(dut.a, -c)
-                ctx.set(dut.brake, (c * 0x55555) & B_MAX)
-                ctx.set(dut.accel, (c * 0x3333) & ACCEL_MAX)
-                ctx.set(dut.jerk, (c * 0x777) & JERK_MAX)
-                ctx.set(dut.in_stop, c & 1)
-                ctx.set(dut.in_axis, c & 15)
+            # garbage on every operand port must not matter outside its cycle (the
+            # sequential unit must have taken its operands when they were offered)
+            for name, junk in garbage.items():
+                src = prev if name in late else op
+                ctx.set(getattr(dut, name), getattr(src, name) if src is not None else junk(c))
+            ctx.set(dut.in_stop, op.stop if op is not None else c & 1)
+            ctx.set(dut.in_axis, op.axis if op is not None else c & 15)
             out = {name: ctx.get(getattr(dut, name)) for name in
                    ("out_valid", "out_stop", "out_axis", "vel_next", "a_next", "brake_next",
                     "vel_next_zero", "next_valid", "next_stop", "next_axis", "next_zero")}
