@@ -66,6 +66,7 @@ from sw.formats import (
     VEL_ACC,
     VELOCITY,
     VMAX,
+    check_sequential_ramp_tick,
     min_tick_log2,
 )
 
@@ -183,13 +184,13 @@ class MotionDatapath(wiring.Component):
         self.axes, self.tick_log2, self.fifo_depth = axes, tick_log2, fifo_depth
         self.registered_inputs = registered_inputs
         self.area_first = bool(area_first)
-        if self.area_first and (1 << tick_log2) <= axes * SEQ_RAMP_LATENCY:
+        if self.area_first:
             # the sequential ramp takes SEQ_RAMP_LATENCY cycles per axis, within one tick
-            self._MustUse__silence = True
-            raise ValueError(
-                f"tick_log2 must be at least {(axes * SEQ_RAMP_LATENCY).bit_length()} for "
-                f"{axes} axes on the area-first build (2**tick_log2 > {axes} * "
-                f"{SEQ_RAMP_LATENCY} ramp cycles), not {tick_log2!r}")
+            try:
+                check_sequential_ramp_tick(axes, tick_log2, SEQ_RAMP_LATENCY)
+            except ValueError:
+                self._MustUse__silence = True  # never elaborated: do not warn about it
+                raise
         assert (1 << tick_log2) > axes + RAMP_LATENCY  # a ramp sequence ends within its tick
         tw = STEP_TIMING.width
         if self.area_first:  # the ramp's configuration, read from the bank's block RAM
@@ -226,7 +227,10 @@ class MotionDatapath(wiring.Component):
         m = Module()
         n = self.axes
         m.submodules.fifo = fifo = SegmentFifo(n, self.fifo_depth)
-        ip = [AxisInterpolator(self.tick_log2) for _ in range(n)]
+        # area-first: vel + d2 from a register (in the adder's own cells), so the VMAX
+        # check's carry chain does not follow the adder's in one cycle
+        ip = [AxisInterpolator(self.tick_log2, registered_next=self.area_first)
+              for _ in range(n)]
         # one pipelined ramp, time-shared by the axes (2**tick_log2 > axes + RAMP_LATENCY);
         # area-first: one sequential ramp, an axis every SEQ_RAMP_LATENCY cycles
         m.submodules.ramp = rp = SeqRamp() if self.area_first else RampPipeline()
@@ -315,8 +319,9 @@ class MotionDatapath(wiring.Component):
             vm = self.vmax[i]
             vel_next_q = Signal.like(ip[i].vel_next, name=f"vel_next_q{i}")
             if self.area_first:
-                # no extra register: in Run vel + d2 changes only at ticks (>= 32 cycles
-                # apart), so the check of the cycle before a tick sees the same sum either way
+                # the interpolator's vel_next is registered already: in Run vel + d2 changes
+                # only at ticks (>= 32 cycles apart), so the check of the cycle before a tick
+                # sees the same sum
                 m.d.comb += vel_next_q.eq(ip[i].vel_next)
             else:
                 m.d.sync += vel_next_q.eq(ip[i].vel_next)

@@ -16,6 +16,13 @@ Per cycle (priority order), at the end of the cycle:
   ``vel <- vel + d2``, ``d2 <- d2 + d3``; with ``set_vel`` instead: ``vel <- vel_in`` (the
   ramp's value).
 
+With ``registered_next`` (the area-first build), ``vel_next`` is ``vel + d2`` of the cycle
+before, from a flip-flop, and ``advance`` takes that register: the same as long as ``vel`` and
+``d2`` have not changed in the cycle before an advance, which the datapath guarantees (they
+change only at ticks, loads, ramp results and stops, and it advances only at Run ticks). The
+VMAX check then starts at a flip-flop instead of behind this adder's carry chain, and the
+register sits in the adder's own logic cells.
+
 ``zero_vel`` lets the datapath stop an axis at once and rebase it one cycle later: the wide
 ``acc``/``d2``/``d3`` rebase then hangs off a register instead of the interlocks' ``kill``.
 It wins over ``load`` for the velocity, so the datapath need not take its load decision
@@ -45,6 +52,8 @@ class AxisInterpolator(wiring.Component):
     ----------
     tick_log2 : int
         A tick lasts ``2**tick_log2`` clock cycles.
+    registered_next : bool
+        ``vel_next`` from a register (see the module doc); default: combinational.
 
     Members
     -------
@@ -69,13 +78,15 @@ class AxisInterpolator(wiring.Component):
     vel : Out(signed(VEL_ACC.width))
         Current per-tick increment [steps/tick, ACC_FRAC fraction bits].
     vel_next : Out(signed(VEL_ACC.width + 1))
-        ``vel + d2``: the increment ``advance`` would produce (checked against vmax first).
+        ``vel + d2``: the increment ``advance`` would produce (checked against vmax first);
+        with ``registered_next``, that of the cycle before.
     """
 
-    def __init__(self, tick_log2: int) -> None:
+    def __init__(self, tick_log2: int, registered_next: bool = False) -> None:
         if not isinstance(tick_log2, int) or not 1 <= tick_log2 <= 16:
             raise ValueError(f"tick_log2 must be an integer in 1..16, not {tick_log2!r}")
         self.tick_log2 = tick_log2
+        self.registered_next = bool(registered_next)
         super().__init__({
             "load": In(1),
             "p0": In(signed(P0.width)),
@@ -101,10 +112,16 @@ class AxisInterpolator(wiring.Component):
         d2 = Signal(signed(D2_ACC.width))
         d3 = Signal(signed(D3.width))
 
-        m.d.comb += [
-            self.cmd.eq(acc[frac:]),
-            self.vel_next.eq(self.vel + d2),
-        ]
+        if self.registered_next:
+            m.d.comb += self.cmd.eq(acc[frac:])
+            m.d.sync += self.vel_next.eq(self.vel + d2)
+            advanced = self.vel_next
+        else:
+            m.d.comb += [
+                self.cmd.eq(acc[frac:]),
+                self.vel_next.eq(self.vel + d2),
+            ]
+            advanced = self.vel + d2
         with m.If(self.rebase):
             m.d.sync += [
                 acc.eq(Cat(Const(half, frac), self.rebase_pos)),
@@ -122,7 +139,7 @@ class AxisInterpolator(wiring.Component):
             with m.If(self.zero_vel):
                 m.d.sync += self.vel.eq(0)
             with m.Elif(self.advance):
-                m.d.sync += [self.vel.eq(self.vel + d2), d2.eq(d2 + d3)]
+                m.d.sync += [self.vel.eq(advanced), d2.eq(d2 + d3)]
             with m.Elif(self.set_vel):
                 m.d.sync += self.vel.eq(self.vel_in)
         return m

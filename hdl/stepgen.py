@@ -39,13 +39,15 @@ full length.
 
 from __future__ import annotations
 
-from amaranth import Cat, Module, Mux, Signal, signed
+from collections.abc import Callable
+
+from amaranth import Cat, Module, Mux, Signal, Value, signed
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
 from sw.formats import POSITION, STEP_TIMING
 
-__all__ = ["StepGen", "stepgen_members"]
+__all__ = ["StepGen", "side_decisions", "stepgen_members"]
 
 _T = STEP_TIMING.width
 _P = POSITION.width
@@ -147,21 +149,8 @@ class StepGen(wiring.Component):
         # with it: the step (or reversal) a pending step toward + (``*_p``) or toward -
         # (``*_n``) would make. The compare's registers (``due``, ``back``) then only make a
         # 2:1 choice by ``back`` and an AND with ``due``.
-        ready = Signal()  # no pulse high, step space and setup over, not blocked
-        rise_p, rise_n, turn_p, turn_n = Signal(), Signal(), Signal(), Signal()
-        wait_p, wait_n = Signal(), Signal()
-        m.d.comb += [
-            ready.eq(~self.block & ~self.step & done(t_pulse) & setup_done),
-            # toward + (back = 0): dir_ok = dir; toward - (back = 1): dir_ok = ~dir
-            rise_p.eq(ready & self.dir & ~self.inhibit_pos),
-            rise_n.eq(ready & ~self.dir & ~self.inhibit_neg),
-            turn_p.eq(~self.block & ~self.step & ~self.dir & hold_done & ~self.inhibit_pos),
-            turn_n.eq(~self.block & ~self.step & self.dir & hold_done & ~self.inhibit_neg),
-            wait_p.eq(~self.block & ~self.inhibit_pos
-                      & (self.step | Mux(self.dir, ~done(t_pulse), ~hold_done))),
-            wait_n.eq(~self.block & ~self.inhibit_neg
-                      & (self.step | Mux(self.dir, ~hold_done, ~done(t_pulse)))),
-        ]
+        rise_p, rise_n, turn_p, turn_n, wait_p, wait_n = side_decisions(
+            m, self, lambda: done(t_pulse), hold_done, setup_done)
         m.d.comb += [
             drop.eq(due & Mux(back, self.inhibit_neg, self.inhibit_pos)),
             hold_done.eq(setup | done(t_dir)),
@@ -277,3 +266,29 @@ class StepGen(wiring.Component):
         with m.Elif(~self.step & ~done(t_dir)):
             m.d.sync += [t_dir.eq(t_dir - 1), dir_done.eq(t_dir == 2)]
         return m
+
+
+def side_decisions(m: Module, gen: wiring.Component, pulse_done: Callable[[], Value],
+                   hold_done: Value, setup_done: Value) -> tuple[Signal, ...]:
+    """The step generator's decisions per side, made before the compare (shared by
+    :class:`StepGen` and :class:`hdl.stepgen_area.AreaStepGen`): what a pending step toward
+    + (``*_p``) or toward - (``*_n``) would do, so that the compare's sign bit and zero test
+    only make a 2:1 choice and an AND. Returns ``(rise_p, rise_n, turn_p, turn_n, wait_p,
+    wait_n)``: a rise (the pulse starts), a turn (dir changes first), a timing wait.
+    ``pulse_done()`` gives the step length / space test (called where it is used)."""
+    ready = Signal()  # no pulse high, step space and setup over, not blocked
+    rise_p, rise_n, turn_p, turn_n = Signal(), Signal(), Signal(), Signal()
+    wait_p, wait_n = Signal(), Signal()
+    m.d.comb += [
+        ready.eq(~gen.block & ~gen.step & pulse_done() & setup_done),
+        # toward + (back = 0): dir_ok = dir; toward - (back = 1): dir_ok = ~dir
+        rise_p.eq(ready & gen.dir & ~gen.inhibit_pos),
+        rise_n.eq(ready & ~gen.dir & ~gen.inhibit_neg),
+        turn_p.eq(~gen.block & ~gen.step & ~gen.dir & hold_done & ~gen.inhibit_pos),
+        turn_n.eq(~gen.block & ~gen.step & gen.dir & hold_done & ~gen.inhibit_neg),
+        wait_p.eq(~gen.block & ~gen.inhibit_pos
+                  & (gen.step | Mux(gen.dir, ~pulse_done(), ~hold_done))),
+        wait_n.eq(~gen.block & ~gen.inhibit_neg
+                  & (gen.step | Mux(gen.dir, ~hold_done, ~pulse_done()))),
+    ]
+    return rise_p, rise_n, turn_p, turn_n, wait_p, wait_n

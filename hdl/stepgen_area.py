@@ -26,7 +26,7 @@ from amaranth.lib import wiring
 
 from sw.formats import POSITION, STEP_TIMING
 
-from .stepgen import stepgen_members
+from .stepgen import side_decisions, stepgen_members
 
 __all__ = ["AreaStepGen"]
 
@@ -69,20 +69,8 @@ class AreaStepGen(wiring.Component):
         # Everything but the compare is decided per side beforehand (``*_p``: the pending step
         # is toward +, ``*_n``: toward -; a rise toward + needs dir = 1), so that the compare's
         # sign bit and zero test only make a 2:1 choice and an AND.
-        ready = Signal()  # no pulse high, step space and setup over, not blocked
-        rise_p, rise_n, turn_p, turn_n = Signal(), Signal(), Signal(), Signal()
-        wait_p, wait_n = Signal(), Signal()
-        m.d.comb += [
-            ready.eq(~self.block & ~self.step & pulse_done & setup_done),
-            rise_p.eq(ready & self.dir & ~self.inhibit_pos),
-            rise_n.eq(ready & ~self.dir & ~self.inhibit_neg),
-            turn_p.eq(~self.block & ~self.step & ~self.dir & hold_done & ~self.inhibit_pos),
-            turn_n.eq(~self.block & ~self.step & self.dir & hold_done & ~self.inhibit_neg),
-            wait_p.eq(~self.block & ~self.inhibit_pos
-                      & (self.step | Mux(self.dir, ~pulse_done, ~hold_done))),
-            wait_n.eq(~self.block & ~self.inhibit_neg
-                      & (self.step | Mux(self.dir, ~hold_done, ~pulse_done))),
-        ]
+        rise_p, rise_n, turn_p, turn_n, wait_p, wait_n = side_decisions(
+            m, self, lambda: pulse_done, hold_done, setup_done)
         rise, turn, fall = Signal(), Signal(), Signal()
         m.d.comb += [
             rise.eq(due & Mux(back, rise_n, rise_p)),

@@ -25,6 +25,7 @@ class FabricConfig:
     step_space: int
     dir_setup: int
     dir_hold: int
+    area_first: int = 0  # 1: the iCE40 build's blocks (MotionCore / CoreModel area_first)
 
     @property
     def tick_hz(self) -> float:
@@ -40,7 +41,8 @@ class FabricConfig:
         return self.clk_hz / (self.step_len + self.step_space)
 
     def core_params(self) -> dict[str, int]:
-        return {"clk_hz": self.clk_hz, "tick_log2": self.tick_log2, "fifo_depth": self.fifo_depth}
+        return {"clk_hz": self.clk_hz, "tick_log2": self.tick_log2, "fifo_depth": self.fifo_depth,
+                "area_first": self.area_first}
 
     def timing(self) -> dict[str, int]:
         return {"step_len": self.step_len, "step_space": self.step_space,

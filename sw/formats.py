@@ -57,6 +57,7 @@ __all__ = [
     "VEL_ACC",
     "VMAX",
     "FixedFormat",
+    "check_sequential_ramp_tick",
     "error_bound_steps",
     "min_tick_log2",
     "record_words",
@@ -180,6 +181,17 @@ def min_tick_log2(axes: int) -> int:
     """Smallest ``tick_log2`` for which the prefetch of the next record (one word a cycle plus
     3 cycles of memory latency and handover) always completes within one tick."""
     return max(1, math.ceil(math.log2(record_words(axes) + 3)))
+
+
+def check_sequential_ramp_tick(axes: int, tick_log2: int, ramp_cycles: int) -> None:
+    """Raise ``ValueError`` unless a tick holds the area-first build's sequential ramp:
+    ``ramp_cycles`` per axis, every axis within one tick (``2**tick_log2 > axes *
+    ramp_cycles``). The gateware and the golden model each pass their own latency."""
+    if (1 << tick_log2) <= axes * ramp_cycles:
+        raise ValueError(
+            f"tick_log2 must be at least {(axes * ramp_cycles).bit_length()} for {axes} axes "
+            f"on the area-first build (2**tick_log2 > {axes} * {ramp_cycles} ramp cycles), "
+            f"not {tick_log2!r}")
 
 
 def error_bound_steps(n_ticks: int = N_MAX) -> float:

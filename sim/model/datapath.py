@@ -23,7 +23,7 @@ import heapq
 from collections import defaultdict
 from collections.abc import Sequence
 
-from sw.formats import record_words
+from sw.formats import check_sequential_ramp_tick, record_words
 from sw.segments import SegmentRecord
 
 from .datapath_control import ControlMixin, State
@@ -72,11 +72,8 @@ class DatapathModel(QuietMixin, ControlMixin):
 
     def __init__(self, axes: int = 4, tick_log2: int = 10, fifo_depth: int = 256,
                  area_first: bool = False) -> None:
-        if area_first and (1 << tick_log2) <= axes * SEQ_RAMP_LATENCY:
-            raise ValueError(
-                f"tick_log2 must be at least {(axes * SEQ_RAMP_LATENCY).bit_length()} for "
-                f"{axes} axes on the area-first build (2**tick_log2 > {axes} * "
-                f"{SEQ_RAMP_LATENCY} ramp cycles), not {tick_log2!r}")
+        if area_first:
+            check_sequential_ramp_tick(axes, tick_log2, SEQ_RAMP_LATENCY)
         self.axes, self.k, self.depth = axes, tick_log2, fifo_depth
         # the ramp sequence: axis i enters in cycle tick + stride * i, lands latency later
         # (the area-first build's sequential ramp: both SEQ_RAMP_LATENCY)

@@ -1,0 +1,96 @@
+"""``hdl.interpolator.AxisInterpolator`` with ``registered_next`` (the area-first build)
+beside the combinational one: the same positions and velocities in every cycle, as long as
+an advance comes at least two cycles after ``vel`` or ``d2`` last changed (the datapath's
+ticks do), and ``vel_next`` one cycle late."""
+
+from __future__ import annotations
+
+import random
+
+from amaranth import Module
+from amaranth.sim import Simulator
+
+from hdl.interpolator import AxisInterpolator
+from sw.formats import D1, D2, D3, P0, POSITION, VEL_ACC
+
+K = 5
+INPUTS = ("load", "advance", "set_vel", "rebase", "zero_vel")
+
+
+def _run(events: list[dict], cycles: int) -> list[tuple]:
+    """Drive both variants with ``events[c]`` (inputs of cycle c); return per cycle (cmd, vel,
+    vel_next) of each."""
+    comb, reg = AxisInterpolator(K), AxisInterpolator(K, registered_next=True)
+    m = Module()
+    m.submodules.comb, m.submodules.reg = comb, reg
+    trace: list[tuple] = []
+
+    async def bench(ctx):
+        for c in range(cycles):
+            ev = events[c] if c < len(events) else {}
+            for dut in (comb, reg):
+                for name in INPUTS:
+                    ctx.set(getattr(dut, name), ev.get(name, 0))
+                for name in ("p0", "d1", "d2_in", "d3_in", "vel_in", "rebase_pos"):
+                    if name in ev:
+                        ctx.set(getattr(dut, name), ev[name])
+            trace.append(tuple(ctx.get(getattr(d, s)) for d in (comb, reg)
+                               for s in ("cmd", "vel", "vel_next")))
+            await ctx.tick()
+
+    sim = Simulator(m)
+    sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    sim.run()
+    return trace
+
+
+def _random_events(rng: random.Random, cycles: int, gap: int = 2) -> list[dict]:
+    """Random loads, ramp velocities, rebases and stops; an advance only ``gap`` or more
+    cycles after the last change of vel or d2."""
+    events: list[dict] = []
+    last_change = -10
+    for c in range(cycles):
+        ev: dict = {}
+        k = rng.random()
+        if k < 0.04:
+            ev.update(load=1, p0=rng.randint(P0.min_int, P0.max_int) >> 8,
+                      d1=rng.randint(D1.min_int, D1.max_int),
+                      d2_in=rng.randint(D2.min_int, D2.max_int) >> rng.randint(0, 20),
+                      d3_in=rng.randint(D3.min_int, D3.max_int) >> rng.randint(0, 16),
+                      zero_vel=int(rng.random() < 0.1))
+        elif k < 0.06:
+            ev.update(set_vel=1, vel_in=rng.randint(VEL_ACC.min_int, VEL_ACC.max_int))
+        elif k < 0.07:
+            ev.update(rebase=1, rebase_pos=rng.randint(POSITION.min_int, POSITION.max_int))
+        elif k < 0.08:
+            ev.update(zero_vel=1)
+        elif k < 0.3 and c - last_change >= gap:
+            ev.update(advance=1)
+        if ev:
+            last_change = c
+        events.append(ev)
+    return events
+
+
+def test_registered_vel_next_matches_the_combinational_interpolator():
+    rng = random.Random(9)
+    n = 4000
+    events = _random_events(rng, n)
+    trace = _run(events, n)
+    advances = sum(e.get("advance", 0) for e in events)
+    assert advances > 300, advances
+    for c, t in enumerate(trace):
+        assert t[0:2] == t[3:5], f"cycle {c}: (cmd, vel) comb {t[0:2]} registered {t[3:5]}"
+        if c > 0:
+            before = trace[c - 1][2]
+            assert t[5] == before, f"cycle {c}: vel_next {t[5]}, the cycle before {before}"
+
+
+def test_an_advance_right_after_a_change_is_what_the_precondition_excludes():
+    """The registered variant is only equivalent under its precondition: an advance in the
+    cycle right after a load takes the stale sum."""
+    ev = [{}] * 3 + [{"load": 1, "p0": 0, "d1": D1.to_int(0.5), "d2_in": D2.to_int(0.25),
+                      "d3_in": 0}, {"advance": 1}] + [{}] * 3
+    trace = _run(ev, len(ev))
+    assert trace[-1][1] != trace[-1][4], trace[-1]
