@@ -146,11 +146,15 @@ async def host_session(tb: Any, n_seg: int, seed: int, jumps: bool) -> dict:
     rep = await stream(drv, recs, poll_s=0.0007)
     await wait_idle(drv, 0.001)
     await drv.kick()
-    # Jogs: trapezoid on axis 0, S-curve on axis 1, then a controlled stop of both.
+    await drv.clear_faults()  # the record stream's latched faults would refuse the jogs
+    # Jogs: trapezoid on axis 0, S-curve on axis 1 (both at an acceleration below the stop
+    # deceleration, so the ramp's three registers all differ), then a controlled stop.
     await drv.jog(0, 0.5 * tick_hz, 0.01 * tick_hz**2)
     await drv.jog(1, -0.3 * tick_hz, 0.01 * tick_hz**2, 0.0005 * tick_hz**3)
     await drv.bus.sleep(0.002)
     await snapshot(drv)  # mid-ramp
+    moving = [await drv.velocity_steps_s(a) for a in (0, 1)]
+    assert moving[0] > 0 > moving[1], f"the jogs did not start: {moving} steps/s"
     await drv.bus.sleep(0.002)
     await drv.kick()
     await drv.stop()

@@ -415,12 +415,14 @@ class CSRBank(wiring.Component):
     ) -> None:
         """A RAM for reads: no 32-bit read mux for the whole-byte RW registers, no shadows.
 
-        The flip-flops stay the RW registers' storage (they drive the fabric); every write to
-        them also goes to the RAM, whose synchronous read port (enabled by ``r_stb``) has the
-        same timing as ``r_data``. The RAM is not reset, so each register has a ``written``
-        flag (cleared by reset): until its first write the register reads its reset value from
-        the read mux, and that first write fills every byte of the RAM word, the disabled ones
-        with the reset value, so RAM and flip-flops agree from then on.
+        The flip-flops stay the RW registers' storage (they drive the fabric), except for the
+        ``ram_only`` registers, which have none and reach the fabric through the ``ram_rd<k>``
+        copies of this RAM; every write to them also goes to the RAM, whose synchronous read
+        port (enabled by ``r_stb``) has the same timing as ``r_data``. The RAM is not reset,
+        so each register has a ``written`` flag (cleared by reset): until its first write the
+        register reads its reset value from the read mux, and that first write fills every
+        byte of the RAM word, the disabled ones with the reset value, so RAM and flip-flops
+        agree from then on.
 
         A read-only pair's shadow is its ``_HI`` word in the RAM: a read of ``_LO`` writes the
         fabric's high half there (the bus writes nothing in that cycle: ``_LO`` is read-only),

@@ -347,8 +347,12 @@ def test_stop_during_jog_at_every_tick_phase(phase, jog_accel):
 
 
 #: The same on the area-first build (tick 128 cycles): its ramp feeds axis i in cycle
-#: tick + 16 i, and lands each 16 cycles later; phases around each entry and landing.
+#: tick + 16 i, and lands each 16 cycles later; phases near each entry and landing (the
+#: request passes the input register first, so a stop at phase p acts from p + 1).
 AREA_STOP_PHASES = [127, 0, 14, 15, 16, 31, 47, 48, 63, 64]
+#: Stops whose mode change (jog -> stop, through the input register) falls in the cycle
+#: before, or in, an axis' ramp entry (entries at tick phases 127, 15, 31, 47).
+AREA_MODE_FLIP_PHASES = [125, 126, 13, 14, 29, 30, 45, 46]
 
 
 @pytest.mark.parametrize("phase", [*AREA_STOP_PHASES,
@@ -359,6 +363,31 @@ def test_stop_during_jog_at_every_tick_phase_area_first(phase, jog_accel):
     """As above, on the area-first build, whose ramp sequence spans 64 of the tick's 128
     cycles."""
     _stop_during_jog(phase, jog_accel, area_first=True)
+
+
+@pytest.mark.parametrize("phase", AREA_MODE_FLIP_PHASES)
+def test_stop_during_scurve_jog_as_the_mode_flips_at_an_entry_area_first(phase):
+    """An S-curve jog of four axes (jog accel 0.5, jerk 0.05, stop decel 0.25) stopped so
+    that the mode flips in the cycle before or in a ramp entry: the entering axis must ask
+    for, and ramp at, the mode of its entry cycle (stop: its stop decel, no jerk), the axes
+    after it likewise. RTL and model agree on every edge; all end idle at rest."""
+    axes, k = 4, 7
+    T = 1 << k
+    script: dict = {}
+    setup_inputs(script, axes=axes)
+    for a in range(axes):
+        script[0] += [("param", "jog_vel", D1.to_int(3.0 if a % 2 else -3.0), a),
+                      ("param", "jog_accel", D2.to_int(0.5), a),
+                      ("param", "jog_jerk", JERK.to_int(0.05), a),
+                      ("param", "stop_decel", D2.to_int(0.25), a)]
+    script.setdefault(5, []).append(("strobe", "jog_start", (1 << axes) - 1))
+    t_stop = 12 * T + phase  # near full speed: the S-curve reaches 0.5 after 10 ticks
+    script.setdefault(t_stop, []).append(("level", "stop_request", 1))
+    rtl, model = run_both(script, t_stop + 20 * T, axes=axes, tick_log2=k,
+                          name=f"scurve_stop{phase}", registered=True, area_first=True)
+    compare(rtl, model, axes=axes)
+    assert all(len(rtl["rises"][a]) > 10 for a in range(axes)), [len(r) for r in rtl["rises"]]
+    assert rtl["state"] == State.IDLE and not any(rtl["vel"]), (rtl["state"], rtl["vel"])
 
 
 def _stop_during_jog(phase: int, jog_accel: float, area_first: bool) -> None:
