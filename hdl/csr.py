@@ -245,6 +245,9 @@ class CSRBank(wiring.Component):
                 or not 0 <= ram_read_ports <= (4 if readback_ram else 0)):
             raise ValueError(f"RAM read ports must be an integer in 0..4 (0 without readback_ram), "
                              f"not {ram_read_ports!r}")
+        if ram_read_ports and not self.ram_only:
+            raise ValueError(f"RAM read ports serve RAM-only registers: name at least one in "
+                             f"ram_only, or ask for 0 ports, not {ram_read_ports!r}")
         self.ram_read_ports = ram_read_ports
         abits = self.readback_addr_width(regmap) if readback_ram else 1
         ram_rd = {f"ram_rd{k}": Out(wiring.Signature({"addr": In(abits), "data": Out(32)}))

@@ -552,6 +552,8 @@ def test_ram_only_registers_are_refused_where_they_cannot_work() -> None:
     with pytest.raises(ValueError, match=r"RAM-only register must be .* not 'AXIS0_JOG_ACCEL'"):
         CSRBank(ram_only=["AXIS0_JOG_ACCEL"], readback_ram=False)
     with pytest.raises(ValueError, match=r"RAM read ports must be an integer in 0..4 .* not 5"):
-        CSRBank(ram_read_ports=5)
+        CSRBank(ram_only=RAM_ONLY, ram_read_ports=5)
     with pytest.raises(ValueError, match=r"RAM read ports .* not 1"):
         CSRBank(ram_read_ports=1, readback_ram=False)
+    with pytest.raises(ValueError, match=r"serve RAM-only registers: name at least one .* not 2"):
+        CSRBank(ram_read_ports=2)  # nothing for them to read: they would be left undriven
