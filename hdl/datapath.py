@@ -50,7 +50,7 @@ the internal ``VEL_ACC`` scale.
 
 from __future__ import annotations
 
-from amaranth import Cat, Module, Mux, Signal, Value, signed
+from amaranth import Cat, Module, Mux, Signal, signed
 from amaranth.lib import wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
@@ -72,6 +72,7 @@ from sw.formats import (
 
 from .interpolator import AxisInterpolator
 from .magnitude import beyond
+from .onehot import and_or
 from .ramp import RAMP_LATENCY, RAMP_W, RampPipeline
 from .ramp_seq import SEQ_RAMP_LATENCY, SeqRamp
 from .segment_fifo import SegmentFifo
@@ -392,9 +393,10 @@ class MotionDatapath(wiring.Component):
         m.d.comb += [rp.in_valid.eq(ramp_on), rp.in_stop.eq(ramp_stop), rp.in_axis.eq(cur),
                      rp.flush.eq(blk)]
         sel_target = Signal(signed(VEL_ACC.width))
-        sel_accel = Signal(ACCEL.width)
-        sel_decel = Signal(ACCEL.width)
-        sel_jerk = Signal(JERK.width)
+        if not self.area_first:  # (the area-first build reads them from the bank's RAM)
+            sel_accel = Signal(ACCEL.width)
+            sel_decel = Signal(ACCEL.width)
+            sel_jerk = Signal(JERK.width)
         with m.Switch(cur):
             for i in range(n):
                 with m.Case(i):
@@ -412,7 +414,7 @@ class MotionDatapath(wiring.Component):
         m.d.comb += [a_en[i].eq((cur == i) & r_on[i]) for i in range(n)]
         m.d.comb += [t_en[i].eq((cur == i) & t_on[i]) for i in range(n)]
         if self.area_first:
-            m.d.comb += sel_target.eq(_and_or([(t_en[i], target[i]) for i in range(n)]))
+            m.d.comb += sel_target.eq(and_or([(t_en[i], target[i]) for i in range(n)]))
             # the S-curve state in block RAM (one word per axis), read every cycle at seq, the
             # next axis to enter: the word is there in the cycle it enters (a landing writes
             # its own axis, which is read again only a tick later)
@@ -422,7 +424,7 @@ class MotionDatapath(wiring.Component):
             st_rd, st_wr = st_mem.read_port(), st_mem.write_port()
             st_on = Signal()
             m.d.comb += [
-                st_rd.addr.eq(seq), st_on.eq(_and_or([(cur == i, r_on[i]) for i in range(n)])),
+                st_rd.addr.eq(seq), st_on.eq(and_or([(cur == i, r_on[i]) for i in range(n)])),
                 rp.a.eq(Mux(st_on, st_rd.data[:RAMP_W], 0)),
                 rp.brake.eq(Mux(st_on, st_rd.data[RAMP_W:], 0)),
                 st_wr.addr.eq(rp.out_axis), st_wr.en.eq(rp.out_valid),
@@ -430,9 +432,9 @@ class MotionDatapath(wiring.Component):
             ]
         else:
             m.d.comb += [
-                rp.a.eq(_and_or([(a_en[i], ra[i]) for i in range(n)])),
-                rp.brake.eq(_and_or([(a_en[i], rb[i]) for i in range(n)])),
-                sel_target.eq(_and_or([(t_en[i], target[i]) for i in range(n)])),
+                rp.a.eq(and_or([(a_en[i], ra[i]) for i in range(n)])),
+                rp.brake.eq(and_or([(a_en[i], rb[i]) for i in range(n)])),
+                sel_target.eq(and_or([(t_en[i], target[i]) for i in range(n)])),
             ]
         if self.area_first:
             # the entering axis and mode ask for its STOP_DECEL or JOG_ACCEL and its JOG_JERK
@@ -616,12 +618,3 @@ class MotionDatapath(wiring.Component):
             m.d.sync += r_on.eq(0)
         m.d.sync += flags.eq((flags & ~self.clear_flags) | set_flags)
         return m
-
-
-def _and_or(terms: list[tuple[Value, Value]]) -> Value:
-    """The OR of ``value if enable else 0`` over ``terms`` (one-hot enables: a multiplexer
-    whose select lines already carry the per-input conditions)."""
-    out = 0
-    for en, value in terms:
-        out = out | Mux(en, value, 0)
-    return out

@@ -112,15 +112,12 @@ class AxisInterpolator(wiring.Component):
         d2 = Signal(signed(D2_ACC.width))
         d3 = Signal(signed(D3.width))
 
+        m.d.comb += self.cmd.eq(acc[frac:])
         if self.registered_next:
-            m.d.comb += self.cmd.eq(acc[frac:])
             m.d.sync += self.vel_next.eq(self.vel + d2)
             advanced = self.vel_next
         else:
-            m.d.comb += [
-                self.cmd.eq(acc[frac:]),
-                self.vel_next.eq(self.vel + d2),
-            ]
+            m.d.comb += self.vel_next.eq(self.vel + d2)
             advanced = self.vel + d2
         with m.If(self.rebase):
             m.d.sync += [

@@ -27,10 +27,10 @@ The schedule: every step is one add or subtract ``X ± Y``. ``X`` is a word of r
 read in the step before (a block RAM's registered read), and both bypass registers hold the
 sum of the step before (at the entry: the target and the velocity), which the files cannot
 return yet. A sum that a later step reads is written to both files (the writes column; ``x``
-or ``y``: one file only); a sign or zero is kept
-as a flag. Choices (``m'``, ``brake'``, ``applied``) are made by picking the word a later
-step reads, so no value is copied. Names follow :mod:`sim.model.ramp` (``r = |target - v|``,
-``ms`` the acceleration toward the target, ``up = ms + J``, ``bm = brake + ms``):
+or ``y``: one file only); a sign or zero is kept as a flag. Choices (``m'``, ``brake'``,
+``applied``) are made by picking the word a later step reads, so no value is copied. Names
+follow :mod:`sim.model.ramp` (``r = |target - v|``, ``ms`` the acceleration toward the
+target, ``up = ms + J``, ``bm = brake + ms``):
 
 ====  ==========================  ========================  ================================
 step  adder                       writes (x: rf_x, y: rf_y)  also
@@ -67,7 +67,7 @@ Word ``Z`` is never written: it reads 0 (the files' initial value). The trapezoi
 
 Between two flip-flops there is a block RAM's read port (or a bypass register), one LUT
 (the operand select, with the subtract's inversion) and the carry chain, then the register
-file's write select. On the 4-axis iCE40 build this unit costs 899 LUT4 and 8 of the 32
+file's write select. On the 4-axis iCE40 build this unit costs 909 LUT4 and 8 of the 32
 block RAMs (the flip-flop version: 1,668 LUT4).
 """
 
@@ -79,6 +79,7 @@ from amaranth.lib.memory import Memory
 
 from sw.formats import VEL_ACC
 
+from .onehot import and_or
 from .ramp import RAMP_JERK_W, RAMP_W, ramp_unit_members
 
 __all__ = ["SEQ_RAMP_LATENCY", "SeqRamp"]
@@ -89,7 +90,8 @@ SEQ_RAMP_LATENCY = 16
 
 _W = 52  # every intermediate value of the rule fits (|d - up| < 2**51)
 _STEPS = SEQ_RAMP_LATENCY - 1  # steps 1..15
-# register-file words (Z is never written: it reads 0)
+# register-file words (Z is never written: it reads 0; an address with no step
+# enabled is 0, word Z)
 _Z, _A, _B, _V, _J, _R, _M, _U, _BM, _T, _BN = range(11)
 
 
@@ -236,10 +238,10 @@ class SeqRamp(wiring.Component):
                                     Mux(ph[2] | ph[13] | ph[14], neg,
                                         ~(ph[3] | ph[5] | ph[12]))))]
         m.d.comb += [
-            x_addr.eq(_pick([(ph[4], _A), (ph[5] | ph[10], _B), (ph[6] | ph[9], _R),
+            x_addr.eq(and_or([(ph[4], _A), (ph[5] | ph[10], _B), (ph[6] | ph[9], _R),
                              (ph[8], _M), (ph[11], ap_now), (ph[12], ap),
                              (ph[13] | ph[15], _V)])),
-            y_addr.eq(_pick([(ph[2] | ph[5], _M), (ph[3] | ph[8] | ph[9], _J),
+            y_addr.eq(and_or([(ph[2] | ph[5], _M), (ph[3] | ph[8] | ph[9], _J),
                              (ph[4] | ph[11] | ph[13], _R), (ph[7], _U), (ph[10], mp_now),
                              (ph[14] & ~snap_zero, mp), (ph[15] & ~snap_zero, bp)])),
             xr.addr.eq(x_addr), yr.addr.eq(y_addr),
@@ -249,13 +251,13 @@ class SeqRamp(wiring.Component):
         m.d.comb += [
             xw.en.eq(go | ph[1] | ph[2] | ph[3] | ph[4] | ph[5] | ph[6] | ph[8] | ph[9]
                      | ph[11] | ph[14]),
-            xw.addr.eq(_pick([(go, _B), (ph[1], _A), (ph[2], _R), (ph[3], _M), (ph[4], _U),
+            xw.addr.eq(and_or([(go, _B), (ph[1], _A), (ph[2], _R), (ph[3], _M), (ph[4], _U),
                               (ph[5], _J), (ph[6], _BM), (ph[8], _V), (ph[9], _T),
                               (ph[11], _BN), (ph[14], _V)])),
             xw.data.eq(Mux(go, self.brake,
                            Mux(ph[1], self.accel, Mux(ph[5], Jc, Mux(ph[8], Vc, S))))),
             yw.en.eq(go | ph[1] | ph[2] | ph[3] | ph[4] | ph[5] | ph[6] | ph[9] | ph[11]),
-            yw.addr.eq(_pick([(go, _M), (ph[1], _J), (ph[2], _R), (ph[3], _M), (ph[4], _U),
+            yw.addr.eq(and_or([(go, _M), (ph[1], _J), (ph[2], _R), (ph[3], _M), (ph[4], _U),
                               (ph[5], _B), (ph[6], _BM), (ph[9], _T), (ph[11], _BN)])),
             yw.data.eq(Mux(go, self.a, Mux(ph[1], self.jerk, Mux(ph[5], Bc, S)))),
         ]
@@ -269,11 +271,3 @@ class SeqRamp(wiring.Component):
             self.next_axis.eq(axis), self.next_zero.eq(vz),
         ]
         return m
-
-
-def _pick(terms: list[tuple[object, object]]) -> object:
-    """The OR of ``value if enable else 0`` (one-hot enables; none: word Z)."""
-    out = 0
-    for en, value in terms:
-        out = out | Mux(en, value, 0)
-    return out

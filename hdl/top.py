@@ -242,12 +242,10 @@ class MotionCore(wiring.Component):
                 dp.step_space[i].eq(a("STEP_SPACE").cycles),
                 dp.dir_setup[i].eq(a("DIR_SETUP").cycles),
                 dp.dir_hold[i].eq(a("DIR_HOLD").cycles),
+                dp.jog_vel[i].eq(a("JOG_VEL").value),
             ]
-            if self.area_first:
-                m.d.comb += dp.jog_vel[i].eq(a("JOG_VEL").value)
-            else:
+            if not self.area_first:  # (area-first: read from the bank's RAM, below)
                 m.d.comb += [
-                    dp.jog_vel[i].eq(a("JOG_VEL").value),
                     dp.jog_accel[i].eq(a("JOG_ACCEL").value),
                     dp.jog_jerk[i].eq(a("JOG_JERK").value),
                     dp.stop_decel[i].eq(a("STOP_DECEL").value),
