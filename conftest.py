@@ -1,8 +1,13 @@
-"""Project-wide pytest options: ``--run-slow`` enables the long variants (``make test-long``)."""
+"""Project-wide pytest options: ``--run-slow`` enables the long variants (``make test-long``).
+
+Every design a test elaborates reads a collided block-RAM word as garbage (``hdl.bram``), so
+the behaviour tests show that no block uses one."""
 
 from __future__ import annotations
 
 import pytest
+
+from hdl.bram import poison_collisions
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -16,3 +21,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(autouse=True)
+def _poison_ram_collisions():
+    with poison_collisions():
+        yield

@@ -52,7 +52,6 @@ from __future__ import annotations
 
 from amaranth import Cat, Module, Mux, Signal, signed
 from amaranth.lib import wiring
-from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from sw.formats import (
@@ -70,6 +69,7 @@ from sw.formats import (
     min_tick_log2,
 )
 
+from .bram import bram, read_data
 from .interpolator import AxisInterpolator
 from .magnitude import beyond
 from .onehot import and_or
@@ -419,14 +419,16 @@ class MotionDatapath(wiring.Component):
             # next axis to enter: the word is there in the cycle it enters (a landing writes
             # its own axis, which is read again only a tick later)
             # (a few words: Yosys would build it from flip-flops unless told to use a block)
-            m.submodules.ramp_state = st_mem = Memory(shape=2 * RAMP_W, depth=max(n, 2),
-                                                      init=[], attrs={"ram_style": "block"})
+            # (a landing writes the word of an axis that is not the next to enter, so a read in
+            # a write's cycle is never used: collisions are left undefined, see hdl.bram)
+            m.submodules.ramp_state = st_mem = bram(2 * RAMP_W, max(n, 2), block=True)
             st_rd, st_wr = st_mem.read_port(), st_mem.write_port()
+            st_data = read_data(m, st_rd, st_wr, "ramp_state")
             st_on = Signal()
             m.d.comb += [
                 st_rd.addr.eq(seq), st_on.eq(and_or([(cur == i, r_on[i]) for i in range(n)])),
-                rp.a.eq(Mux(st_on, st_rd.data[:RAMP_W], 0)),
-                rp.brake.eq(Mux(st_on, st_rd.data[RAMP_W:], 0)),
+                rp.a.eq(Mux(st_on, st_data[:RAMP_W], 0)),
+                rp.brake.eq(Mux(st_on, st_data[RAMP_W:], 0)),
                 st_wr.addr.eq(rp.out_axis), st_wr.en.eq(rp.out_valid),
                 st_wr.data.eq(Cat(rp.a_next, rp.brake_next)),
             ]

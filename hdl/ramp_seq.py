@@ -75,10 +75,10 @@ from __future__ import annotations
 
 from amaranth import Module, Mux, Signal, signed
 from amaranth.lib import wiring
-from amaranth.lib.memory import Memory
 
 from sw.formats import VEL_ACC
 
+from .bram import bram, read_data
 from .onehot import and_or
 from .ramp import RAMP_JERK_W, RAMP_W, ramp_unit_members
 
@@ -129,13 +129,14 @@ class SeqRamp(wiring.Component):
         Vc = Signal(signed(VW), name="vel_in")
 
         # the register files, one per adder operand (each a block RAM: one read, one write
-        # port); word Z is never written and reads 0
-        m.submodules.rf_x = rf_x = Memory(shape=_W, depth=16, init=[],
-                                          attrs={"ram_style": "block"})
-        m.submodules.rf_y = rf_y = Memory(shape=_W, depth=16, init=[],
-                                          attrs={"ram_style": "block"})
+        # port); word Z is never written and reads 0. No step uses a word read in the cycle
+        # it is written (the bypass registers serve that step), so collisions are left
+        # undefined (hdl.bram; the tests poison them)
+        m.submodules.rf_x = rf_x = bram(_W, 16, block=True)
+        m.submodules.rf_y = rf_y = bram(_W, 16, block=True)
         xr, xw = rf_x.read_port(), rf_x.write_port()
         yr, yw = rf_y.read_port(), rf_y.write_port()
+        xr_data, yr_data = read_data(m, xr, xw, "rf_x"), read_data(m, yr, yw, "rf_y")
 
         # the adder: S = X + (Y ^ sub) + sub, each operand a register-file word read in the
         # step before or the bypass register PX / PY (the sum of the step before; at the
@@ -145,8 +146,8 @@ class SeqRamp(wiring.Component):
         X, Y, S = Signal(signed(_W)), Signal(signed(_W)), Signal(signed(_W))
         m.d.comb += [
             go.eq(self.in_valid & ~self.flush),
-            X.eq(Mux(xb, PX, xr.data.as_signed())),
-            Y.eq(Mux(yb, PY, yr.data.as_signed())),
+            X.eq(Mux(xb, PX, xr_data.as_signed())),
+            Y.eq(Mux(yb, PY, yr_data.as_signed())),
             S.eq(X + Mux(sub, ~Y, Y) + sub),
         ]
         s_neg = S[_W - 1]
@@ -264,8 +265,8 @@ class SeqRamp(wiring.Component):
 
         m.d.comb += [
             self.out_valid.eq(valid), self.out_stop.eq(stop), self.out_axis.eq(axis),
-            self.vel_next.eq(xr.data[:VW]), self.vel_next_zero.eq(vz),
-            self.a_next.eq(PX[:RAMP_W]), self.brake_next.eq(yr.data[:RAMP_W]),
+            self.vel_next.eq(xr_data[:VW]), self.vel_next_zero.eq(vz),
+            self.a_next.eq(PX[:RAMP_W]), self.brake_next.eq(yr_data[:RAMP_W]),
             self.next_valid.eq(ph[_STEPS] & ~self.flush), self.next_stop.eq(stop),
             # the velocity is final from step 14 on: its zero flag is a flip-flop already
             self.next_axis.eq(axis), self.next_zero.eq(vz),

@@ -23,10 +23,12 @@ Timing (cycle ``c`` = the clock period after the c-th active edge)
 from __future__ import annotations
 
 from amaranth import Cat, Module, Mux, Signal, signed
-from amaranth.lib import memory, wiring
+from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
 from sw.formats import D1, D2, D3, HEADER_BITS, N_MAX_LOG2, P0, record_words
+
+from .bram import bram, read_data
 
 __all__ = ["SegmentFifo"]
 
@@ -99,9 +101,12 @@ class SegmentFifo(wiring.Component):
         m = Module()
         W, D = self.words, self.depth
         total = W * D
-        m.submodules.mem = mem = memory.Memory(shape=32, depth=total, init=[])
+        # a prefetch reads committed records only, which no write touches: collisions (a read
+        # of the word written in that cycle, e.g. while idle) are left undefined (hdl.bram)
+        m.submodules.mem = mem = bram(32, total)
         wp = mem.write_port()
         rp = mem.read_port()
+        rp_data = read_data(m, rp, wp, "mem")
 
         shadow = [Signal(32, name=f"shadow{i}") for i in range(W)]
         shadow_valid = Signal()
@@ -173,7 +178,7 @@ class SegmentFifo(wiring.Component):
         # which shadow word captures: one flip-flop per word (cap_hot), so that no single
         # net enables all W * 32 shadow flip-flops; pop (the last word) is one of them
         cap_hot = Signal(W)
-        m.d.sync += [cap_en.eq(pf_active), rdata_q.eq(rp.data),
+        m.d.sync += [cap_en.eq(pf_active), rdata_q.eq(rp_data),
                      cap_hot.eq(Mux(pf_active, 1 << pf_cnt, 0))]
         with m.If(start_pf | (pf_active & (pf_cnt != W - 1))):
             m.d.sync += ridx.eq(Mux(ridx == W - 1, 0, ridx + 1))

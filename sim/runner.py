@@ -20,6 +20,8 @@ from typing import Any
 from amaranth.back import verilog
 from cocotb_tools.runner import get_results, get_runner
 
+from hdl.bram import poison_collisions
+
 __all__ = ["BUILD_ROOT", "run_cocotb", "simulator", "verilator_root", "waves_enabled"]
 
 REPO = Path(__file__).resolve().parent.parent
@@ -77,9 +79,11 @@ def for_simulation(text: str) -> str:
 
 def write_verilog(component: Any, name: str, path: Path, ports: Any = None) -> Path:
     """Convert an Amaranth component to Verilog with top module ``name``, for simulation
-    (:func:`for_simulation`)."""
+    (:func:`for_simulation`), with collided block-RAM reads poisoned
+    (:func:`hdl.bram.poison_collisions`)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    text = verilog.convert(component, name=name, ports=ports, emit_src=False)
+    with poison_collisions():  # a collided block-RAM read is garbage (hdl.bram)
+        text = verilog.convert(component, name=name, ports=ports, emit_src=False)
     path.write_text(for_simulation(text))
     return path
 

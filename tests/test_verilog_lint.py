@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from hdl.bram import poison_collisions
 from hdl.build import HARDWARE, ICE40, generate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,7 +47,8 @@ def _lint(verilog: Path, vlt: Path | None) -> subprocess.CompletedProcess[str]:
 
 @pytest.mark.parametrize("name", sorted(PARAM_SETS))
 def test_verilog_is_lint_clean(name: str, tmp_path: Path) -> None:
-    out = generate(tmp_path / f"motion_core_{name}.v", **PARAM_SETS[name])
+    with poison_collisions(False):  # the Verilog that ships (conftest poisons the rest)
+        out = generate(tmp_path / f"motion_core_{name}.v", **PARAM_SETS[name])
     proc = _lint(out, VLT)
     warnings = [ln for ln in proc.stderr.splitlines() if ln.startswith("%")]
     assert proc.returncode == 0 and not warnings, (
