@@ -227,11 +227,12 @@ class MotionDatapath(wiring.Component):
     def elaborate(self, platform) -> Module:
         m = Module()
         n = self.axes
-        m.submodules.fifo = fifo = SegmentFifo(n, self.fifo_depth)
-        # area-first: vel + d2 from a register (in the adder's own cells), so the VMAX
-        # check's carry chain does not follow the adder's in one cycle
-        ip = [AxisInterpolator(self.tick_log2, registered_next=self.area_first)
-              for _ in range(n)]
+        # area-first: d2 / d3 handed from the FIFO's block RAM after a load instead of
+        # kept in its shadow; vel + d2 from a register (in the adder's own cells), so the
+        # VMAX check's carry chain does not follow the adder's in one cycle
+        m.submodules.fifo = fifo = SegmentFifo(n, self.fifo_depth, late_d23=self.area_first)
+        ip = [AxisInterpolator(self.tick_log2, registered_next=self.area_first,
+                               late_d23=self.area_first) for _ in range(n)]
         # one pipelined ramp, time-shared by the axes (2**tick_log2 > axes + RAMP_LATENCY);
         # area-first: one sequential ramp, an axis every SEQ_RAMP_LATENCY cycles
         m.submodules.ramp = rp = SeqRamp() if self.area_first else RampPipeline()
@@ -336,7 +337,6 @@ class MotionDatapath(wiring.Component):
                 zero_timing[i].eq((self.step_len[i] == 0) | (self.step_space[i] == 0)
                                   | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
                 ip[i].p0.eq(fifo.rec_p0[i]), ip[i].d1.eq(fifo.rec_d1[i]),
-                ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i]),
                 ip[i].rebase_pos.eq(sg[i].pos),
                 ip[i].vel_in.eq(rp.vel_next),
                 # the step generator registers the command (its compare of the next cycle
@@ -349,6 +349,13 @@ class MotionDatapath(wiring.Component):
                 self.step[i].eq(sg[i].step), self.dir[i].eq(sg[i].dir),
                 self.pos[i].eq(sg[i].pos), self.vel[i].eq(ip[i].vel),
             ]
+        for i in range(n):
+            if self.area_first:
+                m.d.comb += [ip[i].d23_word.eq(fifo.d23_data),
+                             ip[i].load_d2.eq(fifo.d23_d2 & (fifo.d23_axis == i)),
+                             ip[i].load_d3.eq(fifo.d23_d3 & (fifo.d23_axis == i))]
+            else:
+                m.d.comb += [ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i])]
         # one flag per target, written with it (a 46-bit compare per axis off the state logic)
         tzero = Signal(n, init=(1 << n) - 1)
         m.d.comb += targets_zero.eq(tzero.all())

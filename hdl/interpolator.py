@@ -23,6 +23,12 @@ change only at ticks, loads, ramp results and stops, and it advances only at Run
 VMAX check then starts at a flip-flop instead of behind this adder's carry chain, and the
 register sits in the adder's own logic cells.
 
+With ``late_d23`` (the area-first build) a load leaves ``d2`` and ``d3`` alone: the segment
+FIFO hands them out in the cycles after it (``load_d2`` / ``load_d3`` with the raw word
+``d23_word``: ``d2`` is the word, ``d3`` its bits 8..31), before the next advance, their only
+use, and never in a rebase's cycle (the FIFO's flush, a cycle before every rebase, ends the
+hand-out).
+
 ``zero_vel`` lets the datapath stop an axis at once and rebase it one cycle later: the wide
 ``acc``/``d2``/``d3`` rebase then hangs off a register instead of the interlocks' ``kill``.
 It wins over ``load`` for the velocity, so the datapath need not take its load decision
@@ -54,6 +60,9 @@ class AxisInterpolator(wiring.Component):
         A tick lasts ``2**tick_log2`` clock cycles.
     registered_next : bool
         ``vel_next`` from a register (see the module doc); default: combinational.
+    late_d23 : bool
+        ``d2`` / ``d3`` loaded after the record start (see the module doc): ``load_d2``,
+        ``load_d3`` and ``d23_word`` instead of ``d2_in`` / ``d3_in``.
 
     Members
     -------
@@ -82,17 +91,22 @@ class AxisInterpolator(wiring.Component):
         with ``registered_next``, that of the cycle before.
     """
 
-    def __init__(self, tick_log2: int, registered_next: bool = False) -> None:
+    def __init__(self, tick_log2: int, registered_next: bool = False,
+                 late_d23: bool = False) -> None:
         if not isinstance(tick_log2, int) or not 1 <= tick_log2 <= 16:
             raise ValueError(f"tick_log2 must be an integer in 1..16, not {tick_log2!r}")
         self.tick_log2 = tick_log2
         self.registered_next = bool(registered_next)
+        self.late_d23 = bool(late_d23)
+        if self.late_d23:
+            d23 = {"load_d2": In(1), "load_d3": In(1), "d23_word": In(32)}
+        else:
+            d23 = {"d2_in": In(signed(D2.width)), "d3_in": In(signed(D3.width))}
         super().__init__({
             "load": In(1),
             "p0": In(signed(P0.width)),
             "d1": In(signed(D1.width)),
-            "d2_in": In(signed(D2.width)),
-            "d3_in": In(signed(D3.width)),
+            **d23,
             "advance": In(1),
             "set_vel": In(1),
             "vel_in": In(signed(VEL_ACC.width)),
@@ -128,9 +142,9 @@ class AxisInterpolator(wiring.Component):
             m.d.sync += [
                 acc.eq(self.p0 << (frac - P0.frac)),
                 self.vel.eq(Mux(self.zero_vel, 0, self.d1 << (ACC_FRAC - D1.frac))),
-                d2.eq(self.d2_in << (ACC_FRAC - D2.frac)),
-                d3.eq(self.d3_in),
             ]
+            if not self.late_d23:
+                m.d.sync += [d2.eq(self.d2_in << (ACC_FRAC - D2.frac)), d3.eq(self.d3_in)]
         with m.Else():
             m.d.sync += acc.eq(acc + self.vel)
             with m.If(self.zero_vel):
@@ -139,4 +153,10 @@ class AxisInterpolator(wiring.Component):
                 m.d.sync += [self.vel.eq(advanced), d2.eq(d2 + d3)]
             with m.Elif(self.set_vel):
                 m.d.sync += self.vel.eq(self.vel_in)
+        if self.late_d23:  # never with an advance or a rebase (see the module doc)
+            word = self.d23_word
+            with m.If(self.load_d2):
+                m.d.sync += d2.eq(word.as_signed() << (ACC_FRAC - D2.frac))
+            with m.If(self.load_d3):
+                m.d.sync += d3.eq(word[32 - D3.width:].as_signed())
         return m

@@ -18,6 +18,17 @@ Timing (cycle ``c`` = the clock period after the c-th active edge)
   cycle is dropped, a half-written record is discarded; the next word is a record's first).
 
 ``level`` = records in memory + shadow; ``full`` = ``level == depth``.
+
+Late d2 / d3 (``late_d23``, the area-first build)
+------------------------------------------------
+The shadow keeps only what a load needs in its own cycle (``p0``, ``d1``, the header); each
+axis' ``d2`` and ``d3`` words go to a small block RAM as they are captured (two banks, one
+for the shadow's record, one for the record taken last). ``take`` in cycle ``t`` (without
+``flush``) hands them out one word a cycle: ``d23_data`` holds axis ``a``'s ``d2`` word in
+cycle ``t + 2 + 2a`` (``d23_d2``) and its ``d3`` word (``d3`` in bits 8..31) in cycle
+``t + 3 + 2a`` (``d23_d3``), ``d23_axis = a``. A ``flush`` stops the hand-out. The
+interpolators load them there, long before their next advance (the next tick), which is the
+only use of d2 and d3; nothing else sees the difference. The timing above is unchanged.
 """
 
 from __future__ import annotations
@@ -29,6 +40,7 @@ from amaranth.lib.wiring import In, Out
 from sw.formats import D1, D2, D3, HEADER_BITS, N_MAX_LOG2, P0, record_words
 
 from .bram import bram, read_data
+from .onehot import and_or
 
 __all__ = ["SegmentFifo"]
 
@@ -42,6 +54,9 @@ class SegmentFifo(wiring.Component):
         Axes per record.
     depth : int
         Capacity [records], >= 2.
+    late_d23 : bool
+        Hand out ``d2`` / ``d3`` after ``take`` from a block RAM instead of the shadow
+        (see the module doc): ``d23_*`` members instead of ``rec_d2`` / ``rec_d3``.
 
     Members
     -------
@@ -63,7 +78,11 @@ class SegmentFifo(wiring.Component):
     rec_last : Out(1)
         Its ``last`` flag.
     rec_p0, rec_d1, rec_d2, rec_d3 : Out(signed).array(axes)
-        Its raw per-axis fields (formats ``P0``, ``D1``, ``D2``, ``D3``).
+        Its raw per-axis fields (formats ``P0``, ``D1``, ``D2``, ``D3``; no ``rec_d2`` /
+        ``rec_d3`` with ``late_d23``).
+    d23_data : Out(32), d23_axis : Out(range(axes)), d23_d2, d23_d3 : Out(1)
+        ``late_d23`` only: the taken record's ``d2`` / ``d3`` words, one per cycle after the
+        take (module doc).
     level : Out(range(depth + 1))
         Queued records (memory + shadow).
     empty, full : Out(1)
@@ -72,12 +91,19 @@ class SegmentFifo(wiring.Component):
         Pulse: a record's first word was refused because the FIFO was full.
     """
 
-    def __init__(self, axes: int = 4, depth: int = 256) -> None:
+    def __init__(self, axes: int = 4, depth: int = 256, late_d23: bool = False) -> None:
         if not isinstance(depth, int) or depth < 2:
             raise ValueError(f"FIFO depth must be an integer >= 2, not {depth!r}")
         self.axes = axes
         self.depth = depth
+        self.late_d23 = bool(late_d23)
         self.words = record_words(axes)
+        if self.late_d23:
+            fields = {"d23_data": Out(32), "d23_axis": Out(range(max(axes, 2))),
+                      "d23_d2": Out(1), "d23_d3": Out(1)}
+        else:
+            fields = {"rec_d2": Out(signed(D2.width)).array(axes),
+                      "rec_d3": Out(signed(D3.width)).array(axes)}
         super().__init__({
             "w_data": In(32),
             "w_stb": In(1),
@@ -89,8 +115,7 @@ class SegmentFifo(wiring.Component):
             "rec_last": Out(1),
             "rec_p0": Out(signed(P0.width)).array(axes),
             "rec_d1": Out(signed(D1.width)).array(axes),
-            "rec_d2": Out(signed(D2.width)).array(axes),
-            "rec_d3": Out(signed(D3.width)).array(axes),
+            **fields,
             "level": Out(range(depth + 1)),
             "empty": Out(1),
             "full": Out(1),
@@ -108,7 +133,16 @@ class SegmentFifo(wiring.Component):
         rp = mem.read_port()
         rp_data = read_data(m, rp, wp, "mem")
 
-        shadow = [Signal(32, name=f"shadow{i}") for i in range(W)]
+        # record fields, straight from the shadow words (late_d23: the d2 word and d3's bits
+        # of the last word go to block RAM instead, see _late_d23)
+        extra = W > 4 * self.axes
+        base = 1 if extra else 0
+        kept = {i: 32 for i in range(W)}
+        if self.late_d23:
+            for a in range(self.axes):
+                del kept[base + 4 * a + 2]
+                kept[base + 4 * a + 3] = 8
+        shadow = [Signal(kept.get(i, 32), name=f"shadow{i}") for i in range(W)]
         shadow_valid = Signal()
         widx = Signal(range(W))
         discard = Signal()
@@ -119,18 +153,12 @@ class SegmentFifo(wiring.Component):
         pf_cnt = Signal(range(W))
         cap_en = Signal()  # a word is captured this cycle (cap_hot != 0, as its own flip-flop)
 
-        # record fields, straight from the shadow words
-        extra = W > 4 * self.axes
-        base = 1 if extra else 0
         nibbles = []
         for a in range(self.axes):
             w0, w1, w2, w3 = shadow[base + 4 * a : base + 4 * a + 4]
-            m.d.comb += [
-                self.rec_p0[a].eq(Cat(w0, w3[4:8])),
-                self.rec_d1[a].eq(w1),
-                self.rec_d2[a].eq(w2),
-                self.rec_d3[a].eq(w3[8:32]),
-            ]
+            m.d.comb += [self.rec_p0[a].eq(Cat(w0, w3[4:8])), self.rec_d1[a].eq(w1)]
+            if not self.late_d23:
+                m.d.comb += [self.rec_d2[a].eq(w2), self.rec_d3[a].eq(w3[8:32])]
             nibbles.append(w3[0:4])
         header = shadow[0][:HEADER_BITS] if extra else Cat(*nibbles)[:HEADER_BITS]
         # level = count + shadow_valid, kept in a register of its own (updated with them, see
@@ -192,8 +220,11 @@ class SegmentFifo(wiring.Component):
         # One If per word rather than a Switch: Yosys writes one process per shadow word,
         # and a Switch would be an incomplete case statement in each (CASEINCOMPLETE).
         for i in range(W):
-            with m.If(cap_hot[i]):
-                m.d.sync += shadow[i].eq(rdata_q)
+            if i in kept:
+                with m.If(cap_hot[i]):
+                    m.d.sync += shadow[i].eq(rdata_q[:kept[i]])
+        if self.late_d23:
+            self._late_d23(m, base, cap_hot, rdata_q)
         m.d.comb += pop.eq(cap_hot[W - 1])
         with m.If(pop):
             m.d.sync += rbase.eq(_wrap_add(rbase, W, total))
@@ -218,6 +249,41 @@ class SegmentFifo(wiring.Component):
                 ridx.eq(0), cap_hot.eq(0),
             ]
         return m
+
+    def _late_d23(self, m: Module, base: int, cap_hot: Signal, rdata_q: Signal) -> None:
+        """The d2 / d3 words in two block-RAM banks, handed out after a take (module doc)."""
+        n = self.axes
+        ibits = max(1, (2 * n - 1).bit_length())
+        m.submodules.d23 = mem = bram(32, 2 << ibits)
+        wp, rp = mem.write_port(), mem.read_port()
+        bank_w, bank_r = Signal(name="d23_bank_w"), Signal(name="d23_bank_r")
+        # word 2 a + j of a bank: axis a's d2 word (j = 0) or its last word (j = 1, d3)
+        index = Signal(ibits, name="d23_w_index")
+        hot = [(cap_hot[base + 4 * a + 2 + j], 2 * a + j) for a in range(n) for j in (0, 1)]
+        m.d.comb += [
+            index.eq(and_or([(h, k) for h, k in hot])),
+            wp.en.eq(Cat(*(h for h, _ in hot)).any()),
+            wp.addr.eq(Cat(index, bank_w)), wp.data.eq(rdata_q),
+        ]
+        # the hand-out: word k addressed in cycle t + 1 + k, out in t + 2 + k
+        on, k = Signal(name="d23_on"), Signal(ibits, name="d23_k")
+        out_on, out_k = Signal(name="d23_out_on"), Signal(ibits, name="d23_out_k")
+        m.d.comb += rp.addr.eq(Cat(k, bank_r))
+        m.d.sync += [out_on.eq(on & ~self.flush), out_k.eq(k)]
+        with m.If(on):
+            m.d.sync += k.eq(k + 1)
+            with m.If(k == 2 * n - 1):
+                m.d.sync += on.eq(0)
+        with m.If(self.take):
+            # the shadow's bank becomes the taken record's; the next prefetch fills the other
+            m.d.sync += [on.eq(1), k.eq(0), bank_r.eq(bank_w), bank_w.eq(~bank_w)]
+        with m.If(self.flush):
+            m.d.sync += on.eq(0)
+        m.d.comb += [
+            self.d23_data.eq(read_data(m, rp, wp, "d23")),
+            self.d23_axis.eq(out_k[1:]),
+            self.d23_d2.eq(out_on & ~out_k[0]), self.d23_d3.eq(out_on & out_k[0]),
+        ]
 
 
 def _wrap_add(ptr: Signal, step: int, total: int):
