@@ -51,10 +51,11 @@ def poisoned() -> bool:
     return _POISON[0]
 
 
-def bram(shape: int, depth: int, *, block: bool = False) -> Memory:
+def bram(shape: int, depth: int, *, block: bool = False, undefined: bool = True) -> Memory:
     """A memory with undefined read/write collisions (``block``: ask Yosys for a block RAM
-    even when it is small). Read it through :func:`read_data`."""
-    attrs = {"no_rw_check": True}
+    even when it is small; ``undefined=False``: an ordinary memory, old data on a collision).
+    Read it through :func:`read_data`."""
+    attrs = {"no_rw_check": True} if undefined else {}
     if block:
         attrs["ram_style"] = "block"
     return Memory(shape=shape, depth=depth, init=[], attrs=attrs)
@@ -64,7 +65,7 @@ def read_data(m: Module, read_port, write_port, name: str) -> Signal:
     """The data of ``read_port`` (a synchronous, non-transparent port), poisoned in the cycle
     after ``write_port`` wrote the address it read when :func:`poisoned` (see the module doc).
     """
-    if not poisoned():
+    if not poisoned() or "no_rw_check" not in read_port.memory.attrs:
         return read_port.data
     hit = Signal(name=f"{name}_collided")
     m.d.sync += hit.eq(write_port.en.any() & (write_port.addr == read_port.addr)

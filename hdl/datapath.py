@@ -337,6 +337,10 @@ class MotionDatapath(wiring.Component):
                 zero_timing[i].eq((self.step_len[i] == 0) | (self.step_space[i] == 0)
                                   | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
                 ip[i].p0.eq(fifo.rec_p0[i]), ip[i].d1.eq(fifo.rec_d1[i]),
+                *([ip[i].d23_word.eq(fifo.d23_data),
+                   ip[i].load_d2.eq(fifo.d23_d2 & (fifo.d23_axis == i)),
+                   ip[i].load_d3.eq(fifo.d23_d3 & (fifo.d23_axis == i))] if self.area_first
+                  else [ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i])]),
                 ip[i].rebase_pos.eq(sg[i].pos),
                 ip[i].vel_in.eq(rp.vel_next),
                 # the step generator registers the command (its compare of the next cycle
@@ -349,13 +353,6 @@ class MotionDatapath(wiring.Component):
                 self.step[i].eq(sg[i].step), self.dir[i].eq(sg[i].dir),
                 self.pos[i].eq(sg[i].pos), self.vel[i].eq(ip[i].vel),
             ]
-        for i in range(n):
-            if self.area_first:
-                m.d.comb += [ip[i].d23_word.eq(fifo.d23_data),
-                             ip[i].load_d2.eq(fifo.d23_d2 & (fifo.d23_axis == i)),
-                             ip[i].load_d3.eq(fifo.d23_d3 & (fifo.d23_axis == i))]
-            else:
-                m.d.comb += [ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i])]
         # one flag per target, written with it (a 46-bit compare per axis off the state logic)
         tzero = Signal(n, init=(1 << n) - 1)
         m.d.comb += targets_zero.eq(tzero.all())

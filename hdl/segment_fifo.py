@@ -127,8 +127,9 @@ class SegmentFifo(wiring.Component):
         W, D = self.words, self.depth
         total = W * D
         # a prefetch reads committed records only, which no write touches: collisions (a read
-        # of the word written in that cycle, e.g. while idle) are left undefined (hdl.bram)
-        m.submodules.mem = mem = bram(32, total)
+        # of the word written in that cycle, e.g. while idle) are left undefined on the
+        # area-first build (hdl.bram); the timing-first one keeps its measured netlist
+        m.submodules.mem = mem = bram(32, total, undefined=self.late_d23)
         wp = mem.write_port()
         rp = mem.read_port()
         rp_data = read_data(m, rp, wp, "mem")

@@ -20,13 +20,14 @@ from hdl.bram import bram, poison_collisions, poisoned, read_data
 class _Ram(wiring.Component):
     """One 8-bit, 4-word memory with a write port and a read port."""
 
-    def __init__(self) -> None:
+    def __init__(self, undefined: bool = True) -> None:
+        self.undefined = undefined
         super().__init__({"w_en": In(1), "w_addr": In(2), "w_data": In(8), "r_addr": In(2),
                           "r_data": Out(8)})
 
     def elaborate(self, platform) -> Module:
         m = Module()
-        m.submodules.mem = mem = bram(8, 4)
+        m.submodules.mem = mem = bram(8, 4, undefined=self.undefined)
         rp, wp = mem.read_port(), mem.write_port()
         m.d.comb += [wp.en.eq(self.w_en), wp.addr.eq(self.w_addr), wp.data.eq(self.w_data),
                      rp.addr.eq(self.r_addr), self.r_data.eq(read_data(m, rp, wp, "mem"))]
@@ -70,6 +71,14 @@ def test_without_poison_a_collided_read_returns_the_old_word() -> None:
     with poison_collisions(False):
         seen = _run(_Ram(), _STEPS)
     assert seen[1:] == [0x5A, 0x33, 0x33]
+
+
+def test_an_ordinary_memory_keeps_old_data_and_is_not_poisoned() -> None:
+    # undefined=False: no attribute, so Yosys keeps the old-data semantics and so does the
+    # simulation, poisoned or not
+    assert _run(_Ram(undefined=False), _STEPS)[1:] == [0x5A, 0x33, 0x33]
+    text = verilog.convert(_Ram(undefined=False), name="ram", emit_src=False)
+    assert "no_rw_check" not in text and "collided" not in text
 
 
 def test_the_shipped_verilog_has_the_attribute_and_no_poison() -> None:
