@@ -12,7 +12,10 @@ registers beside the carry chain, and the decision follows from its sign bit.
 Kept from :class:`hdl.stepgen.StepGen`, because they cost nothing in time and save cells:
 
 - ``target = slip + pos`` is the register instead of ``slip`` (block sets it to ``pos``, a drop
-  to ``cmd``, a rise moves it with ``pos``), so the compare is one carry chain;
+  to ``cmd``, a rise moves it with ``pos``), so the compare is one carry chain; it is kept
+  complemented (``nt = ~target``), so the chain adds ``cmd + nt + 1`` straight from the two
+  registers, with no LUT to invert an operand in front of it (the complement costs nothing
+  where ``nt`` is written);
 - a timer holds the raw timing value ``v`` and stands for ``max(v, 1) - 1`` (``t_high``: for
   ``max(v, 1)``), so a load needs no "0 acts as 1" mux and no decrement;
 - ``t_pulse`` is ``t_high`` while ``step`` is high and ``t_space`` while it is low; ``t_dir``
@@ -21,7 +24,7 @@ Kept from :class:`hdl.stepgen.StepGen`, because they cost nothing in time and sa
 
 from __future__ import annotations
 
-from amaranth import Module, Mux, Signal
+from amaranth import Cat, Module, Mux, Signal
 from amaranth.lib import wiring
 
 from sw.formats import POSITION, STEP_TIMING
@@ -43,7 +46,7 @@ class AreaStepGen(wiring.Component):
     def elaborate(self, platform) -> Module:
         m = Module()
         cmd = Signal(_P)
-        target = Signal(_P)  # slip + pos, 32-bit wrap-around
+        nt = Signal(_P, init=(1 << _P) - 1)  # ~target, target = slip + pos (32-bit wrap)
         pos = Signal(_P)
         m.d.sync += cmd.eq(self.cmd_next.as_unsigned())
         m.d.comb += self.pos.eq(pos)
@@ -65,12 +68,20 @@ class AreaStepGen(wiring.Component):
         diff = Signal(_P + 1)
         due = Signal()  # diff != 0
         back = Signal()  # diff < 0: the pending step is toward -
-        m.d.comb += [diff.eq(cmd - target), due.eq(cmd != target), back.eq(diff[_P - 1])]
+        # diff = cmd - target = cmd + nt + 1, the + 1 as a carry into an extra low bit
+        m.d.comb += [diff.eq((Cat(1, cmd) + Cat(1, nt))[1:]), due.eq((cmd ^ nt) != (1 << _P) - 1),
+                     back.eq(diff[_P - 1])]
         # Everything but the compare is decided per side beforehand (``*_p``: the pending step
         # is toward +, ``*_n``: toward -; a rise toward + needs dir = 1), so that the compare's
         # sign bit and zero test only make a 2:1 choice and an AND.
-        rise_p, rise_n, turn_p, turn_n, wait_p, wait_n = side_decisions(
-            m, self, lambda: pulse_done, hold_done, setup_done)
+        # Kept as wires: Yosys' ABC does not see that the compare's sign bit leaves a carry
+        # chain late, and would otherwise fold it deep into these decisions (six LUT levels
+        # between the chain and the timer enables instead of two).
+        decisions = side_decisions(m, self, lambda: pulse_done, hold_done, setup_done)
+        names = ("rise_p", "rise_n", "turn_p", "turn_n", "wait_p", "wait_n")
+        kept = [Signal(name=f"{n}_kept", attrs={"keep": 1}) for n in names]
+        m.d.comb += [k.eq(d) for k, d in zip(kept, decisions, strict=True)]
+        rise_p, rise_n, turn_p, turn_n, wait_p, wait_n = kept
         rise, turn, fall = Signal(), Signal(), Signal()
         m.d.comb += [
             rise.eq(due & Mux(back, rise_n, rise_p)),
@@ -90,8 +101,8 @@ class AreaStepGen(wiring.Component):
             reset_to.eq(self.block | Mux(back, self.inhibit_neg, self.inhibit_pos)),
         ]
         with m.If(upd):
-            m.d.sync += target.eq(Mux(reset_to, Mux(self.block, pos, cmd),
-                                      target + Mux(self.dir, 1, -1)))
+            m.d.sync += nt.eq(Mux(reset_to, ~Mux(self.block, pos, cmd),
+                                  nt + Mux(self.dir, -1, 1)))
 
         with m.If(rise):
             m.d.sync += [self.step.eq(1), t_pulse.eq(self.step_len),
