@@ -255,7 +255,7 @@ class SegmentFifo(wiring.Component):
         """The d2 / d3 words in two block-RAM banks, handed out after a take (module doc)."""
         n = self.axes
         ibits = max(1, (2 * n - 1).bit_length())
-        m.submodules.d23 = mem = bram(32, 2 << ibits)
+        m.submodules.d23 = mem = bram(32, 2 << ibits, block=True)  # (small: Yosys would use FFs)
         wp, rp = mem.write_port(), mem.read_port()
         bank_w, bank_r = Signal(name="d23_bank_w"), Signal(name="d23_bank_r")
         # word 2 a + j of a bank: axis a's d2 word (j = 0) or its last word (j = 1, d3)

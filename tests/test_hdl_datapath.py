@@ -191,7 +191,11 @@ def test_two_records_program_end():
     assert rtl["flags"] == 0, bin(rtl["flags"])
 
 
-def test_cubic_records_sign_changes_and_timing_waits():
+@pytest.mark.parametrize(("area_first", "tick_log2"), [(False, TICK_LOG2), (True, 6)],
+                         ids=["timing", "area"])
+def test_cubic_records_sign_changes_and_timing_waits(area_first, tick_log2):
+    """Cubic records (every axis with its own d2 and d3: the area-first build hands them to
+    the interpolators after the load) with sign changes and timing waits."""
     rng = random.Random(3)
     script: dict = {}
     setup_inputs(script, timing={"step_len": 3, "step_space": 4, "dir_setup": 5, "dir_hold": 2})
@@ -201,13 +205,14 @@ def test_cubic_records_sign_changes_and_timing_waits():
         n = rng.randint(1, 9)
         v = [rng.uniform(-5, 5), rng.uniform(-3, 3)]
         acc = [rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5)]
-        jerk = [rng.uniform(-1, 1) * 2**-12, 0.0]
+        jerk = [rng.uniform(-1, 1) * 2**-12, rng.uniform(-1, 1) * 2**-12]
         recs.append(rec(n, pos, v, acc, jerk, last=(i == 5)))
         pos = [p + rng.uniform(-4, 4) for p in pos]
     c = push(script, 0, recs[:3])
     script.setdefault(c, []).append(("strobe", "start"))
     push(script, c + 40, recs[3:])
-    rtl, model = run_both(script, 1600, depth=4)
+    rtl, model = run_both(script, 1600 << (tick_log2 - TICK_LOG2), depth=4,
+                          tick_log2=tick_log2, area_first=area_first, registered=area_first)
     compare(rtl, model)
     assert model.flags() & 0b0100, "expected timing waits at 5 steps/tick with 7-cycle steps"
 
@@ -527,7 +532,8 @@ def random_scenario(seed: int, n_cycles: int, axes: int = AXES) -> dict:
     for _ in range(rng.randint(2, 4)):  # bursts of records
         recs = [rec(rng.randint(1, 6), [rng.uniform(-3, 3) for _ in range(axes)],
                     [rng.uniform(-4, 4) for _ in range(axes)],
-                    [rng.uniform(-0.3, 0.3) for _ in range(axes)], last=rng.random() < 0.3)
+                    [rng.uniform(-0.3, 0.3) for _ in range(axes)],
+                    [rng.uniform(-1, 1) * 2**-12 for _ in range(axes)], last=rng.random() < 0.3)
                 for _ in range(rng.randint(1, 5))]
         c = push(script, c, recs)
         c += rng.randint(0, n_cycles // 4)
