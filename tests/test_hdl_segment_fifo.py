@@ -1,0 +1,98 @@
+"""``hdl.segment_fifo.SegmentFifo(late_d23=True)``: the d2 / d3 hand-out after a take.
+
+Random records (random 32-bit words) are written, taken at random (at least ``2 axes + 3``
+cycles apart, as the datapath's ticks are) and sometimes flushed. After a take in cycle ``t``
+without a flush, axis ``a``'s d2 word must be on ``d23_data`` with ``d23_d2`` in cycle
+``t + 2 + 2a`` and its last word (d3 in bits 8..31) with ``d23_d3`` in cycle ``t + 3 + 2a``,
+``d23_axis = a``; no strobe in any other cycle, and none after a flush cut a hand-out short.
+The shadow's fields a load takes at once (``rec_p0``, ``rec_d1``) stay as they were.
+"""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+from amaranth.sim import Simulator
+
+from hdl.segment_fifo import SegmentFifo
+from sw.formats import record_words
+
+
+def _run(axes: int, seed: int, cycles: int = 3000) -> tuple[int, int]:
+    rng = random.Random(seed)
+    words_per = record_words(axes)
+    base = 1 if words_per > 4 * axes else 0
+    dut = SegmentFifo(axes, depth=4, late_d23=True)
+    checked = [0, 0]  # hand-outs completed, flushes
+
+    async def bench(ctx):
+        queue: list[list[int]] = []  # records written, not yet taken (order of the FIFO)
+        writing: list[int] = []  # words of the record being written
+        expect: dict[int, tuple[str, int, int]] = {}  # cycle -> (strobe, axis, word)
+        last_take = -100
+        for c in range(cycles):
+            take = flush = 0
+            ctx.set(dut.w_stb, 0)
+            if not writing and ctx.get(dut.level) < 3 and rng.random() < 0.3:  # never full
+                writing = [rng.getrandbits(32) for _ in range(words_per)]
+                queue.append(list(writing))
+            if writing:
+                ctx.set(dut.w_data, writing[0])
+                ctx.set(dut.w_stb, 1)
+                writing = writing[1:]
+            if (ctx.get(dut.rec_valid) and c - last_take >= 2 * axes + 3
+                    and rng.random() < 0.2):
+                take = 1
+            if rng.random() < 0.004:
+                flush = 1
+            ctx.set(dut.take, take)
+            ctx.set(dut.flush, flush)
+            if take:
+                rec = queue.pop(0)
+                # the shadow holds this record's load fields now
+                for a in range(axes):
+                    w0, w1, w3 = (rec[base + 4 * a + k] for k in (0, 1, 3))
+                    assert ctx.get(dut.rec_d1[a]) & 0xFFFF_FFFF == w1
+                    p0 = w0 | (w3 >> 4 & 0xF) << 32
+                    assert ctx.get(dut.rec_p0[a]) & (1 << 36) - 1 == p0
+                if not flush:
+                    for a in range(axes):
+                        expect[c + 2 + 2 * a] = ("d2", a, rec[base + 4 * a + 2])
+                        expect[c + 3 + 2 * a] = ("d3", a, rec[base + 4 * a + 3])
+                last_take = c
+            if flush:
+                queue.clear()
+                writing = []
+                checked[1] += 1
+                for k in [k for k in expect if k > c]:
+                    del expect[k]
+            # the hand-out of this cycle
+            d2, d3 = ctx.get(dut.d23_d2), ctx.get(dut.d23_d3)
+            want = expect.pop(c, None)
+            if want is None:
+                assert not d2 and not d3, f"cycle {c}: a strobe with no hand-out due"
+            else:
+                kind, a, word = want
+                assert (d2, d3) == ((1, 0) if kind == "d2" else (0, 1)), (c, want, d2, d3)
+                assert ctx.get(dut.d23_axis) == a, (c, want)
+                data = ctx.get(dut.d23_data)
+                if kind == "d2":
+                    assert data == word, (c, want, hex(data))
+                else:
+                    assert data >> 8 == word >> 8, (c, want, hex(data))
+                    checked[0] += a == axes - 1
+            await ctx.tick()
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    sim.run()
+    return checked[0], checked[1]
+
+
+@pytest.mark.parametrize("axes", [1, 2, 4])
+@pytest.mark.parametrize("seed", [1, 2])
+def test_late_d2_d3_hand_out_follows_every_take(axes, seed):
+    handed, flushes = _run(axes, 100 * axes + seed)
+    assert handed > 30 and flushes > 2, (handed, flushes)
