@@ -4,7 +4,8 @@ A synchronous read port of :class:`amaranth.lib.memory.Memory` that is not trans
 the old word when the write port writes the address it reads in the same cycle. The iCE40
 SB_RAM40_4K does not promise that, so Yosys builds it around the RAM from logic cells: a
 register of the write data and address, a compare and a multiplexer per read bit (about three
-cells per bit: 444 logic cells for the ramp's three memories, 79 for the segment FIFO's). A
+cells per bit: 523 logic cells on the 4-axis iCE40 build for the ramp's three memories and the
+segment FIFO's, ``python -m sim.synth --target ice40-hx8k`` before and after). A
 memory whose collisions are never read does not need them: :func:`bram` gives it Yosys'
 ``no_rw_check`` attribute, which drops that logic.
 
