@@ -9,10 +9,11 @@ segment FIFO's, ``python -m sim.synth --target ice40-hx8k`` before and after). A
 memory whose collisions are never read does not need them: :func:`bram` gives it Yosys'
 ``no_rw_check`` attribute, which drops that logic.
 
-That is only sound if no design reads a collided word and uses it. :func:`poisoned` makes
-every such word garbage in simulation (the read data inverted), so the behaviour tests of a
-block show whether it ever does: inside ``with poison_collisions():`` every port made through
-:func:`read_data` returns the complement of the stored word in the cycle after a collision.
+That is only sound if no design reads a collided word and uses it. So in simulation every
+such word can be made garbage (the read data inverted), and the behaviour tests of a block
+show whether it ever uses one: a design elaborated inside ``with poison_collisions():``
+(:func:`poisoned` is then true) returns, on every port made through :func:`read_data`, the
+complement of the stored word in the cycle after a collision.
 Outside it (synthesis, the generated Verilog) :func:`read_data` is the port's data.
 
 The test suite elaborates every design poisoned (``conftest.py``), and so does

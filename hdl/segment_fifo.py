@@ -262,7 +262,7 @@ class SegmentFifo(wiring.Component):
         index = Signal(ibits, name="d23_w_index")
         hot = [(cap_hot[base + 4 * a + 2 + j], 2 * a + j) for a in range(n) for j in (0, 1)]
         m.d.comb += [
-            index.eq(and_or([(h, k) for h, k in hot])),
+            index.eq(and_or(hot)),
             wp.en.eq(Cat(*(h for h, _ in hot)).any()),
             wp.addr.eq(Cat(index, bank_w)), wp.data.eq(rdata_q),
         ]
