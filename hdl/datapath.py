@@ -36,6 +36,8 @@ Cycle rules (the golden model ``sim.model.datapath`` implements exactly these)
   in the cycle the last axis lands. A record left running into Stop does not advance any
   more. On the area-first build (``area_first``) the unit is sequential: axis ``i`` enters in
   cycle ``tick + 16 i`` and lands 16 cycles later (``SEQ_RAMP_LATENCY``), the rest as here.
+- Step generators: in cycle ``c`` they act on the commanded position (the interpolator's
+  accumulator) of cycle ``c - 1``, through a register; on the area-first build, of ``c``.
 - Jog: each axis ramps toward its target (jog accel, jerk); when every axis ends its step at
   velocity 0 with all targets 0 (and no ``jog_start`` in that cycle) → Idle. ``jog_stop[i]``
   sets the target to 0.
@@ -110,11 +112,13 @@ class MotionDatapath(wiring.Component):
         unregistered inputs.
     area_first : bool
         Build the area-first blocks, for the iCE40 build (default: the timing-first ones):
-        :class:`hdl.stepgen_area.AreaStepGen` (the same cycle rules in fewer logic cells) and
-        the sequential ramp :class:`hdl.ramp_seq.SeqRamp`, which changes one rule: axis ``i``
-        enters the ramp in cycle ``tick + SEQ_RAMP_LATENCY * i`` and its result lands
-        ``SEQ_RAMP_LATENCY`` (16) cycles later. ``2**tick_log2`` must exceed
-        ``axes * SEQ_RAMP_LATENCY``.
+        :class:`hdl.stepgen_area.AreaStepGen` and the sequential ramp
+        :class:`hdl.ramp_seq.SeqRamp`, which change two rules: axis ``i`` enters the ramp in
+        cycle ``tick + SEQ_RAMP_LATENCY * i`` and its result lands ``SEQ_RAMP_LATENCY`` (16)
+        cycles later (``2**tick_log2`` must exceed ``axes * SEQ_RAMP_LATENCY``); and the step
+        generators act on the interpolator's command of the same cycle, not of the cycle
+        before (no copy of it), so every step and direction edge that follows a command
+        change comes one cycle earlier.
 
     Members
     -------
@@ -272,10 +276,11 @@ class MotionDatapath(wiring.Component):
         # the wide position rebase and the S-curve state clear follow at the end of c + 1, from
         # a register (blk_d). The step generators take the command through one register
         # (their cmd_next input), so they see the rebased command only in c + 3 and stay blocked
-        # through c + 2 (blk_dd). Nothing can see the difference: the command moves only into
-        # the blocked generators, the state is Idle in c + 1 (no record, ramp or vmax check
-        # uses the old values before c + 2), and the emitted position the rebase takes cannot
-        # change while blocked. This keeps the interlocks' kill off ~1,000 flip-flop inputs.
+        # through c + 2 (blk_dd); the area-first ones see it in c + 2, still blocked. Nothing
+        # can see the difference: the command moves only into the blocked generators, the
+        # state is Idle in c + 1 (no record, ramp or vmax check uses the old values before
+        # c + 2), and the emitted position the rebase takes cannot change while blocked. This
+        # keeps the interlocks' kill off ~1,000 flip-flop inputs.
         blk_d, blk_dd = Signal(name="blk_d"), Signal(name="blk_dd")
         m.d.sync += [blk_d.eq(blk), blk_dd.eq(blk_d)]
         # the step generators' block: blk | blk_d | blk_dd, from one flip-flop when the
@@ -343,9 +348,11 @@ class MotionDatapath(wiring.Component):
                   else [ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i])]),
                 ip[i].rebase_pos.eq(sg[i].pos),
                 ip[i].vel_in.eq(rp.vel_next),
-                # the step generator registers the command (its compare of the next cycle
-                # is prepared from cmd_next), so the DDS carry never reaches it in a cycle
-                sg[i].cmd_next.eq(ip[i].cmd), sg[i].block.eq(sg_block),
+                # the timing-first step generator registers the command (its compare of the
+                # next cycle is prepared from cmd_next), so the DDS carry never reaches it in
+                # a cycle; the area-first one compares the accumulator's own register
+                (sg[i].cmd if self.area_first else sg[i].cmd_next).eq(ip[i].cmd),
+                sg[i].block.eq(sg_block),
                 ip[i].rebase.eq(blk_d), ip[i].zero_vel.eq(blk),
                 sg[i].step_len.eq(self.step_len[i]), sg[i].step_space.eq(self.step_space[i]),
                 sg[i].dir_setup.eq(self.dir_setup[i]), sg[i].dir_hold.eq(self.dir_hold[i]),

@@ -53,10 +53,11 @@ _T = STEP_TIMING.width
 _P = POSITION.width
 
 
-def stepgen_members() -> dict[str, object]:
-    """The ports of a step generator (:class:`StepGen`, :class:`hdl.stepgen_area.AreaStepGen`)."""
+def stepgen_members(cmd_port: str = "cmd_next") -> dict[str, object]:
+    """The ports of a step generator: :class:`StepGen` takes next cycle's command
+    (``cmd_next``), :class:`hdl.stepgen_area.AreaStepGen` this cycle's (``cmd``)."""
     return {
-        "cmd_next": In(signed(_P)),
+        cmd_port: In(signed(_P)),
         "step_len": In(_T), "step_space": In(_T), "dir_setup": In(_T), "dir_hold": In(_T),
         "inhibit_pos": In(1), "inhibit_neg": In(1), "block": In(1),
         "step": Out(1), "dir": Out(1), "pos": Out(signed(_P)), "timing_wait": Out(1),

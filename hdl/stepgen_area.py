@@ -1,10 +1,17 @@
 """Area-first step/dir generator: the cycle rules of :mod:`hdl.stepgen`, written for the
 fewest logic cells rather than the shortest paths (the iCE40 HX8K build, 50 MHz).
 
-Same ports, same registered outputs, same behaviour in every cycle: the golden model
-:class:`sim.model.stepgen.StepGenModel` and the tests of ``tests/test_hdl_stepgen.py`` hold for
-both. What :class:`hdl.stepgen.StepGen` adds for 100 MHz on ECP5 is left out: the prepared
-next-cycle compares, the registered target neighbours ``target ± 1`` and ``cmd ± 1`` and the
+Same registered outputs and the same behaviour in every cycle, with one difference at the
+input: the command arrives in its own cycle (``cmd``, which must come from a register: the
+interpolator's accumulator) instead of a cycle ahead (``cmd_next``), so the generator keeps
+no copy of it (32 flip-flops, each a logic cell of its own). Fed ``cmd[c]`` where
+:class:`hdl.stepgen.StepGen` is fed ``cmd[c + 1]``, the two agree in every cycle: the golden
+model :class:`sim.model.stepgen.StepGenModel` and the tests of ``tests/test_hdl_stepgen.py``
+hold for both. In the datapath the area-first generators therefore act on the interpolator's
+command one cycle earlier (``DatapathModel(area_first=True)`` follows).
+
+What :class:`hdl.stepgen.StepGen` adds for 100 MHz on ECP5 is left out: the prepared next-cycle
+compares, the registered target neighbours ``target ± 1`` and ``cmd ± 1`` and the
 per-timer ``done`` flip-flops (together about 130 flip-flops and 600 LUTs per axis). Here the
 compare is one subtraction ``cmd - target`` per cycle, its zero test an equality of two
 registers beside the carry chain, and the decision follows from its sign bit.
@@ -38,17 +45,17 @@ _P = POSITION.width
 
 
 class AreaStepGen(wiring.Component):
-    """:class:`hdl.stepgen.StepGen`'s rules and ports, in fewer cells (see the module doc)."""
+    """:class:`hdl.stepgen.StepGen`'s rules and ports, in fewer cells (see the module doc),
+    with ``cmd`` (this cycle's command, from a register) instead of ``cmd_next``."""
 
     def __init__(self) -> None:
-        super().__init__(stepgen_members())
+        super().__init__(stepgen_members("cmd"))
 
     def elaborate(self, platform) -> Module:
         m = Module()
-        cmd = Signal(_P)
+        cmd = self.cmd.as_unsigned()
         nt = Signal(_P, init=(1 << _P) - 1)  # ~target, target = slip + pos (32-bit wrap)
         pos = Signal(_P)
-        m.d.sync += cmd.eq(self.cmd_next.as_unsigned())
         m.d.comb += self.pos.eq(pos)
 
         t_pulse = Signal(_T)  # t_high while step is high, t_space while low (raw values)

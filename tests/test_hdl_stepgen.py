@@ -9,8 +9,9 @@ and step timings (0 included) that stay put, drift, or change every cycle.
 
 Cycle convention: the testbench drives the inputs of cycle ``c``, reads the outputs of cycle
 ``c`` (``step``, ``dir``, ``pos`` registered, ``timing_wait`` combinational), then ticks. The
-generator takes the command one cycle ahead (``cmd_next``, registered inside): in cycle ``c``
-the testbench drives ``cmd[c + 1]``, and every sequence starts with the reset command, 0.
+timing-first generator takes the command one cycle ahead (``cmd_next``, registered inside): in
+cycle ``c`` the testbench drives ``cmd[c + 1]``; the area-first one takes it in its own cycle
+(``cmd``): the testbench drives ``cmd[c]``. Every sequence starts with the reset command, 0.
 """
 
 from __future__ import annotations
@@ -119,6 +120,11 @@ def run_reference(inp: Inputs, ref: ReferenceStepGen | None = None) -> list[tupl
     ]
 
 
+def cmd_ahead(impl: type) -> int:
+    """How many cycles ahead ``impl`` takes the command: 1 (``cmd_next``) or 0 (``cmd``)."""
+    return {StepGen: 1, AreaStepGen: 0}[impl]
+
+
 def run_rtl(inp: Inputs, impl: type = StepGen) -> tuple[list[tuple[int, ...]], int]:
     """Per-cycle (step, dir, pos, timing_wait), and ``pos`` after the last cycle."""
     dut = impl()
@@ -127,9 +133,11 @@ def run_rtl(inp: Inputs, impl: type = StepGen) -> tuple[list[tuple[int, ...]], i
     n = len(inp)
     assert inp.cmd[0] == 0, "the registered command is 0 out of reset: use Inputs.from_reset"
 
+    ahead = cmd_ahead(impl)
+
     async def bench(ctx):
         for c in range(n):
-            ctx.set(dut.cmd_next, inp.cmd[min(c + 1, n - 1)])
+            ctx.set(dut.cmd_next if ahead else dut.cmd, inp.cmd[min(c + ahead, n - 1)])
             for name in TIMINGS:
                 ctx.set(getattr(dut, name), inp.timing[name][c])
             for name in LEVELS:
@@ -303,12 +311,12 @@ def test_full_range_timing_values(impl):
 _TB = """
 module tb;
   reg clk = 0, rst = 0;
-  reg [31:0] cmd_next;
+  reg [31:0] cmd_in;
   reg [15:0] step_len, step_space, dir_setup, dir_hold;
   reg inhibit_pos, inhibit_neg, block;
   wire step, dir, timing_wait;
   wire [31:0] pos;
-  stepgen dut(.clk(clk), .rst(rst), .cmd_next(cmd_next), .step_len(step_len),
+  stepgen dut(.clk(clk), .rst(rst), .CMD_PORT(cmd_in), .step_len(step_len),
               .step_space(step_space), .dir_setup(dir_setup), .dir_hold(dir_hold),
               .inhibit_pos(inhibit_pos), .inhibit_neg(inhibit_neg), .block(block),
               .step(step), .dir(dir), .pos(pos),
@@ -319,7 +327,7 @@ module tb;
     $readmemh("stim.hex", stim);
     f = $fopen("out.txt", "w");
     for (c = 0; c < N; c = c + 1) begin
-      {block, inhibit_neg, inhibit_pos, dir_hold, dir_setup, step_space, step_len, cmd_next}
+      {block, inhibit_neg, inhibit_pos, dir_hold, dir_setup, step_space, step_len, cmd_in}
         = stim[c];
       #1 $fwrite(f, "%0d %0d %0d %0d\\n", step, dir, pos, timing_wait);
       #1 clk = 1;
@@ -342,11 +350,13 @@ def test_generated_verilog_matches_reference(tmp_path, impl):
     # as every simulation build: sim.runner.for_simulation wakes Yosys' always @* blocks at 0
     text = verilog.convert(impl(), name="stepgen", emit_src=False)
     (tmp_path / "stepgen.v").write_text(for_simulation(text))
-    (tmp_path / "tb.v").write_text(_TB.replace("N - 1", str(n - 1)).replace("< N", f"< {n}"))
+    ahead = cmd_ahead(impl)
+    (tmp_path / "tb.v").write_text(_TB.replace("N - 1", str(n - 1)).replace("< N", f"< {n}")
+                                   .replace("CMD_PORT", "cmd_next" if ahead else "cmd"))
     rows = []
     assert inp.cmd[0] == 0
     for c in range(n):
-        word = inp.cmd[min(c + 1, n - 1)] & 0xFFFFFFFF  # cmd_next
+        word = inp.cmd[min(c + ahead, n - 1)] & 0xFFFFFFFF  # cmd_next / cmd
         for k, name in enumerate(TIMINGS):
             word |= inp.timing[name][c] << (32 + 16 * k)
         for k, name in enumerate(LEVELS):

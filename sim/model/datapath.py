@@ -79,6 +79,9 @@ class DatapathModel(QuietMixin, ControlMixin):
         # (the area-first build's sequential ramp: both SEQ_RAMP_LATENCY)
         self.ramp_stride, self.ramp_latency = ((SEQ_RAMP_LATENCY, SEQ_RAMP_LATENCY)
                                                if area_first else (1, RAMP_LATENCY))
+        # the area-first step generators compare the accumulator's own register (cmd(c)), the
+        # timing-first ones a copy of it (cmd(c - 1))
+        self.cmd_delay = 0 if area_first else 1
         self.T = 1 << tick_log2
         self.W = record_words(axes)
         self.now = 0  # every cycle < now is processed
@@ -201,14 +204,14 @@ class DatapathModel(QuietMixin, ControlMixin):
                 return None
             return changes[bisect.bisect_right(changes, c)]
 
-        # The gateware's step generators take the command through one register and stay
-        # blocked one cycle longer than a kill / abort (hdl.datapath): cmd(c - 1), and
-        # block(c) or block(c - 1).
+        # The gateware's step generators take the command through one register (not on the
+        # area-first build) and stay blocked one cycle longer than a kill / abort
+        # (hdl.datapath): cmd(c - 1) (area-first: cmd(c)), and block(c) or block(c - 1).
         def block(c: int) -> bool:
             return self._block(c) or self._block(c - 1)
 
-        return StepGenModel(DelayedCmd(self.tracks[a]), timing, block, inhibit,
-                            next_level_change)
+        track = DelayedCmd(self.tracks[a]) if self.cmd_delay else self.tracks[a]
+        return StepGenModel(track, timing, block, inhibit, next_level_change)
 
     def _p(self, name: str, a: int, c: int) -> int:
         return self.params[(name, a)].at(c)
