@@ -322,6 +322,14 @@ class MotionDatapath(wiring.Component):
         m.d.sync += bad_jog.eq(bad_jog_now)
         zero_timing = Signal(n)
         targets_zero = Signal()
+        if self.area_first:
+            # One compare per axis for both tick checks: a tick either advances (Run inside a
+            # record) or loads (Armed, Run at a record's last tick), known since the tick
+            # before (state enters Run and rem_one changes only at ticks), so the operand is
+            # chosen by a register of that (the choice, the sign and the operand bits meet in
+            # the compare's own XOR LUT) and the other check's result is never used.
+            tick_adv = Signal()
+            m.d.sync += tick_adv.eq((state == State.RUN) & ~rem_one)
         for i in range(n):
             vm = self.vmax[i]
             vel_next_q = Signal.like(ip[i].vel_next, name=f"vel_next_q{i}")
@@ -333,11 +341,18 @@ class MotionDatapath(wiring.Component):
             else:
                 m.d.sync += vel_next_q.eq(ip[i].vel_next)
             assert D1.frac == VELOCITY.frac == VMAX.frac
+            if self.area_first:
+                bad_tick = beyond(m, Mux(tick_adv, vel_next_q, fifo.rec_d1[i] << sh_v), vm,
+                                  sh_v, f"bad_tick{i}")
+                m.d.comb += [bad_adv_now[i].eq(bad_tick), bad_load_now[i].eq(bad_tick)]
+            else:
+                m.d.comb += [
+                    # |vel + d2| > vmax, vmax shifted to the internal scale
+                    bad_adv_now[i].eq(beyond(m, vel_next_q, vm, sh_v, f"bad_adv{i}")),
+                    # same scale: compare the raw 32-bit fields
+                    bad_load_now[i].eq(beyond(m, fifo.rec_d1[i], vm, 0, f"bad_load{i}")),
+                ]
             m.d.comb += [
-                # |vel + d2| > vmax, vmax shifted to the internal scale
-                bad_adv_now[i].eq(beyond(m, vel_next_q, vm, sh_v, f"bad_adv{i}")),
-                # same scale: compare the raw 32-bit fields
-                bad_load_now[i].eq(beyond(m, fifo.rec_d1[i], vm, 0, f"bad_load{i}")),
                 bad_jog_now[i].eq(beyond(m, self.jog_vel[i], vm, 0, f"bad_jog{i}")),
                 zero_timing[i].eq((self.step_len[i] == 0) | (self.step_space[i] == 0)
                                   | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
