@@ -297,7 +297,10 @@ async def back_to_back_throughput(dut: Any) -> None:
                "cycles_per_write": t_write / n, "cycles_per_read": t_read / n}
     save("throughput", figures)
     dut._log.info("back-to-back: %s", figures)
-    assert t_write / n < 1.1 and t_read / n < 1.1, f"not full rate: {figures}"
+    if os.environ.get("AXIL_FULL_RATE", "1") == "1":
+        assert t_write / n < 1.1 and t_read / n < 1.1, f"not full rate: {figures}"
+    else:  # one-entry buffers: a beat every second cycle, and no slower
+        assert 1.9 < t_write / n < 2.1 and 1.9 < t_read / n < 2.1, f"not half rate: {figures}"
 
 
 def _pauses(rng: random.Random, p: float):

@@ -42,7 +42,8 @@ class AxilBankTop(wiring.Component):
         The word (strobe fields in place) carried by the last pulse.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, full_rate: bool = True) -> None:
+        self.full_rate = full_rate
         members = dict(axil_members(ADDR_WIDTH))
         members["ticks_run"] = In(1)
         for reg in _w1c_regs():
@@ -55,7 +56,7 @@ class AxilBankTop(wiring.Component):
     def elaborate(self, platform: object) -> Module:
         m = Module()
         m.submodules.bank = bank = CSRBank(REGMAP, ADDR_WIDTH - 2, predecoded_writes=True)
-        m.submodules.axi = axi = AXI4LiteSlave(ADDR_WIDTH, bank)
+        m.submodules.axi = axi = AXI4LiteSlave(ADDR_WIDTH, bank, full_rate=self.full_rate)
         wiring.connect(m, axi.csr, bank.bus)
         forward_axil(m, self, axi)
 
@@ -98,20 +99,31 @@ class AxilBankTop(wiring.Component):
         return m
 
 
-def _run(name: str, testcase: str | None, env: dict[str, str] | None = None) -> object:
-    return run_cocotb(name, AxilBankTop(), "cocotb_tests.axil_tb", testcase=testcase,
+def _run(name: str, testcase: str | None, env: dict[str, str] | None = None,
+         full_rate: bool = True) -> object:
+    env = {**(env or {}), "AXIL_FULL_RATE": str(int(full_rate))}
+    return run_cocotb(name, AxilBankTop(full_rate), "cocotb_tests.axil_tb", testcase=testcase,
                       extra_env=env)
 
 
-def test_axil_register_semantics() -> None:
-    _run("axil", "reset_values,unmapped_and_read_only_answer_slverr,access_kinds,"
-                 "wstrb_partial_writes_and_channel_order,wide_reads_are_atomic,"
-                 "back_to_back_throughput,concurrent_reads_and_writes,"
-                 "backpressure_on_every_channel")
+# both slaves: with two-entry skid buffers (full rate) and with one-entry buffers (the
+# area-first build's: a beat every second cycle per channel)
+RATES = pytest.mark.parametrize("full_rate", [True, False], ids=["full_rate", "half_rate"])
 
 
-def test_axil_fuzz() -> None:
-    build = _run("axil_fuzz", "random_fuzz_against_model", {"FUZZ_N": "2000", "FUZZ_SEED": "1"})
+@RATES
+def test_axil_register_semantics(full_rate: bool) -> None:
+    _run(f"axil_{int(full_rate)}",
+         "reset_values,unmapped_and_read_only_answer_slverr,access_kinds,"
+         "wstrb_partial_writes_and_channel_order,wide_reads_are_atomic,"
+         "back_to_back_throughput,concurrent_reads_and_writes,"
+         "backpressure_on_every_channel", full_rate=full_rate)
+
+
+@RATES
+def test_axil_fuzz(full_rate: bool) -> None:
+    build = _run(f"axil_fuzz_{int(full_rate)}", "random_fuzz_against_model",
+                 {"FUZZ_N": "2000", "FUZZ_SEED": "1"}, full_rate=full_rate)
     figures = json.loads((build / "fuzz.json").read_text())
     print("fuzz:", figures)
     assert figures["transactions"] >= 2000 and figures["mismatches"] == 0, figures

@@ -83,6 +83,12 @@ class AXI4LiteSlave(wiring.Component):
         (``bank.address_lines``) as it enters the AW buffer and the lines travel with it to
         ``csr.w_sel``, so the decode sits between the AXI input and a register, not between the
         buffer and the bank's write enables.
+    full_rate : bool
+        Two-entry skid buffers (default), or one-entry buffers (the area-first build): their
+        ``ready`` is "the entry is free", so each channel takes a beat every second cycle at
+        most; one transaction's timing is the same (strobe one cycle after the handshake,
+        response one after the strobe), and a master that waits for each response (as
+        cocotbext-axi's ``AxiLiteMaster`` does, 4 cycles apart) never sees the difference.
 
     Members
     -------
@@ -91,12 +97,16 @@ class AXI4LiteSlave(wiring.Component):
         To :class:`hdl.csr.CSRBank`'s ``bus``.
     """
 
-    def __init__(self, addr_width: int = 12, bank: CSRBank | None = None) -> None:
+    def __init__(self, addr_width: int = 12, bank: CSRBank | None = None,
+                 full_rate: bool = True) -> None:
         members = axil_members(addr_width)
         if bank is not None and not (isinstance(bank, CSRBank) and bank.predecoded_writes):
             raise TypeError(f"Bank must be a CSRBank with predecoded_writes, not {bank!r}")
+        if not isinstance(full_rate, bool):
+            raise TypeError(f"Full rate must be a bool, not {full_rate!r}")
         self.addr_width = addr_width
         self.bank = bank
+        self.full_rate = full_rate
         lines = bank.address_lines_width if bank is not None else 0
         super().__init__({**members, "csr": Out(CSRSignature(addr_width - 2, lines))})
 
@@ -109,13 +119,14 @@ class AXI4LiteSlave(wiring.Component):
         aw_in = p["awaddr"]
         if self.bank is not None:  # the address and its decoded lines travel together
             aw_in = Cat(aw_in, self.bank.address_lines(aw_in[2:]))
-        aw_ready, aw_v_next, aw_beat = _skid(m, "aw", p["awvalid"], aw_in, take_w)
+        buffer = _skid if self.full_rate else _single
+        aw_ready, aw_v_next, aw_beat = buffer(m, "aw", p["awvalid"], aw_in, take_w)
         aw_addr = aw_beat[:self.addr_width]
         if self.bank is not None:
             m.d.comb += csr.w_sel.eq(aw_beat[self.addr_width:])
-        w_ready, w_v_next, w_beat = _skid(m, "w", p["wvalid"], Cat(p["wdata"], p["wstrb"]),
-                                             take_w)
-        ar_ready, ar_v_next, ar_addr = _skid(m, "ar", p["arvalid"], p["araddr"], take_r)
+        w_ready, w_v_next, w_beat = buffer(m, "w", p["wvalid"], Cat(p["wdata"], p["wstrb"]),
+                                           take_w)
+        ar_ready, ar_v_next, ar_addr = buffer(m, "ar", p["arvalid"], p["araddr"], take_r)
         b_full_next, b_resp = _response_queue(m, "b", take_w, p["bvalid"], p["bready"],
                                               csr.w_err)
 
@@ -230,3 +241,19 @@ def _skid(m: Module, name: str, valid: Value, data: Value, take: Value):
     head_v_next = Signal(name=f"{name}_head_valid_next")
     m.d.comb += head_v_next.eq((head_v & ~take) | skid_v | accept)
     return ~skid_v, head_v_next, head
+
+
+def _single(m: Module, name: str, valid: Value, data: Value, take: Value):
+    """A one-entry buffer on one input channel, as :func:`_skid` returns it: ``ready`` is
+    "the entry is free" (a flip-flop), so a channel takes a beat every second cycle at most."""
+    head = Signal(len(data), name=f"{name}_head")
+    head_v = Signal(name=f"{name}_head_valid")
+    accept = Signal(name=f"{name}_accept")
+    m.d.comb += accept.eq(valid & ~head_v)
+    with m.If(accept):
+        m.d.sync += [head.eq(data), head_v.eq(1)]
+    with m.Elif(take):
+        m.d.sync += head_v.eq(0)
+    head_v_next = Signal(name=f"{name}_head_valid_next")
+    m.d.comb += head_v_next.eq((head_v & ~take) | accept)
+    return ~head_v, head_v_next, head

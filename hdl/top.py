@@ -51,9 +51,13 @@ class MotionCore(wiring.Component):
     area_first : int
         1: the area-first blocks (see :class:`hdl.datapath.MotionDatapath`), with
         ``JOG_ACCEL``, ``JOG_JERK`` and ``STOP_DECEL`` kept only in the bank's read-back RAM
-        (``CSRBank(ram_only=...)``), which the ramp reads; 0 (default): the timing-first
-        blocks, every register in flip-flops. The same behaviour in every cycle either way,
-        but for the ramp's schedule (:class:`hdl.ramp_seq.SeqRamp`).
+        (``CSRBank(ram_only=...)``), which the ramp reads, and an AXI4-Lite slave with
+        one-entry buffers (``AXI4LiteSlave(full_rate=False)``: a beat every second cycle
+        per channel); 0 (default): the timing-first blocks, every register in flip-flops.
+        The same behaviour in every cycle either way, but for the ramp's schedule
+        (:class:`hdl.ramp_seq.SeqRamp`) and the step generators acting on the command one
+        cycle earlier (:class:`hdl.stepgen_area.AreaStepGen`), both followed by
+        ``CoreModel(area_first=1)``, and the bus rate.
 
     Members
     -------
@@ -119,7 +123,8 @@ class MotionCore(wiring.Component):
                                            external_w1c=["FAULT", "MATERIAL_EVENT"],
                                            predecoded_writes=True, ram_only=ram_only,
                                            ram_read_ports=2 if self.area_first else 0)
-        m.submodules.axil = axil = AXI4LiteSlave(AXI_ADDR_WIDTH, bank)
+        m.submodules.axil = axil = AXI4LiteSlave(AXI_ADDR_WIDTH, bank,
+                                                 full_rate=not self.area_first)
         m.submodules.datapath = dp = self._datapath
         m.submodules.inputs = cond = InputConditioner(n)
         m.submodules.interlocks = ilk = Interlocks(n)
