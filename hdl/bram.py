@@ -18,9 +18,8 @@ Outside it (synthesis, the generated Verilog) :func:`read_data` is the port's da
 
 The test suite elaborates every design poisoned (``conftest.py``), and so does
 :func:`sim.runner.write_verilog` (the Verilog the cocotb tests simulate); ``hdl.build``,
-``make verilog`` and ``python -m sim.synth`` do not. A port whose ``en`` is ever low would
-hold a collided word past the one cycle poisoned here: the ports made through this module
-are always enabled.
+``make verilog`` and ``python -m sim.synth`` do not. A port whose ``en`` is low holds its
+word, and a collided word stays poisoned as long as it is held.
 """
 
 from __future__ import annotations
@@ -69,9 +68,9 @@ def read_data(m: Module, read_port, write_port, name: str) -> Signal:
     """
     if not poisoned() or "no_rw_check" not in read_port.memory.attrs:
         return read_port.data
-    hit = Signal(name=f"{name}_collided")
-    m.d.sync += hit.eq(write_port.en.any() & (write_port.addr == read_port.addr)
-                       & read_port.en)
+    hit = Signal(name=f"{name}_collided")  # with the word: held while the port is not enabled
+    with m.If(read_port.en):
+        m.d.sync += hit.eq(write_port.en.any() & (write_port.addr == read_port.addr))
     data = Signal.like(read_port.data, name=f"{name}_poisoned")
     m.d.comb += data.eq(Mux(hit, ~read_port.data, read_port.data))
     return data

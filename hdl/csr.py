@@ -15,6 +15,8 @@ from amaranth.lib.wiring import In, Out
 
 from sw.regmap import REGMAP, Access, Field, Register, RegisterMap, WideValue
 
+from .bram import bram, read_data
+
 __all__ = ["CSRBank", "CSRSignature", "min_addr_width"]
 
 _BLOCK_BITS = 5  # word-address bits inside one block (sw.regmap.AXIS_STRIDE = 32 words)
@@ -166,6 +168,17 @@ class CSRBank(wiring.Component):
         ``RW`` register with reset value 0).
     ram_read_ports : int
         Number of ``ram_rd<k>`` ports (default 0). Each port is another copy of the RAM.
+    early_ram_writes : bool
+        Write the read-back RAM in the write strobe's own cycle (default: a cycle later, from
+        registers, with every port transparent to that late write, which Yosys builds from
+        logic cells around an iCE40 block RAM: about 300 cells for the three ports of the
+        4-axis iCE40 build). The RAM's read/write collisions are then left undefined
+        (:mod:`hdl.bram`) and none is ever read: the bus reads in no write's cycle (this mode
+        needs an initiator that never raises ``r_stb`` with ``w_stb``), and the fabric's
+        ports read only when enabled (``ram_rd<k>.en``) from a copy of their own, whose write
+        is put off by a cycle when it meets an enabled read. That needs enabled reads at
+        least two cycles apart, and bus writes at least two cycles apart (the area-first
+        ``AXI4LiteSlave(full_rate=False)``). The same values in every cycle either way.
 
     Members
     -------
@@ -194,7 +207,9 @@ class CSRBank(wiring.Component):
         ``addr`` input (a word address, ``offset // 4``) and ``data`` output: in the cycle
         after ``addr``, the value the register at ``addr`` had in that cycle, as its
         flip-flops would (a write takes effect on the cycle after ``w_stb``); 0 for a word
-        that holds no ``ram_only`` register, and in the cycle after a reset.
+        that holds no ``ram_only`` register, and in the cycle after a reset. With
+        ``early_ram_writes`` also an ``en`` input: only a cycle with ``en`` reads, and
+        ``data`` holds until the cycle after the next.
 
     A read of ``<pair>_LO`` latches the fabric's high half into a shadow that the next read of
     ``<pair>_HI`` returns (64-bit atomic read). A write of an ``RW`` ``<pair>_LO`` goes to a
@@ -210,6 +225,7 @@ class CSRBank(wiring.Component):
         predecoded_writes: bool = False,
         ram_only: Iterable[str] = (),
         ram_read_ports: int = 0,
+        early_ram_writes: bool = False,
     ) -> None:
         if not isinstance(regmap, RegisterMap):
             raise TypeError(f"Register map must be a RegisterMap, not {regmap!r}")
@@ -249,8 +265,14 @@ class CSRBank(wiring.Component):
             raise ValueError(f"RAM read ports serve RAM-only registers: name at least one in "
                              f"ram_only, or ask for 0 ports, not {ram_read_ports!r}")
         self.ram_read_ports = ram_read_ports
+        if not isinstance(early_ram_writes, bool):
+            raise TypeError(f"Early RAM writes must be a bool, not {early_ram_writes!r}")
+        self.early_ram_writes = early_ram_writes
         abits = self.readback_addr_width(regmap) if readback_ram else 1
-        ram_rd = {f"ram_rd{k}": Out(wiring.Signature({"addr": In(abits), "data": Out(32)}))
+        rd_members = {"addr": In(abits), "data": Out(32)}
+        if early_ram_writes:
+            rd_members["en"] = In(1)
+        ram_rd = {f"ram_rd{k}": Out(wiring.Signature(rd_members))
                   for k in range(ram_read_ports)}
         nb = min(_BLOCK_BITS, addr_width)
         self._nb = nb
@@ -436,14 +458,6 @@ class CSRBank(wiring.Component):
         held = [w.hi for w in pairs]
         words = {reg.name: reg.offset // 4 for reg in mirror + held}
         abits = max(words.values()).bit_length() or 1
-        m.submodules.readback = mem = Memory(shape=32, depth=1 << abits, init=[])
-        wp = mem.write_port(granularity=8)
-        # The write reaches the RAM one cycle late (from registers: the bus arbitration and the
-        # address decode stay off the RAM's address pins), so the read port is transparent to
-        # it: a read in the cycle after a write sees the new value, a read in a write's own
-        # cycle the old one, as with flip-flops.
-        rp = mem.read_port(transparent_for=(wp,))
-        wp_addr, wp_data = Signal(abits, name="readback_w_addr"), Signal(32, name="readback_w_data")
         was_written, hit_lane, ram_valid, latch = Signal(), Signal(4), Signal(), Signal()
         w_was_written = Signal()  # the same for the write address
         m.d.comb += [
@@ -465,40 +479,115 @@ class CSRBank(wiring.Component):
                             for j in range(abits)))
         shadow_data = Cat(*(Cat(*(sel[w.lo.name] & self.port(w.name).value[32 + i]
                                   for w in pairs)).any() for i in range(32)))
-        m.d.comb += [
-            hit_lane.eq(Cat(*(bus.w_stb & lanes[k] & (bus.w_mask[k] | ~w_was_written)
-                              for k in range(4)))),
-            rp.addr.eq(bus.addr[:abits]), rp.en.eq(bus.r_stb),
-        ]
+        m.d.comb += hit_lane.eq(Cat(*(bus.w_stb & lanes[k] & (bus.w_mask[k] | ~w_was_written)
+                                      for k in range(4))))
+        ports = [getattr(self, f"ram_rd{k}") for k in range(self.ram_read_ports)]
+        # a fabric port reads 0 for a word not written since reset (or no RAM-only register's)
+        ons = [Signal(name=f"ram_rd{k}_on") for k in range(self.ram_read_ports)]
+        m.d.comb += [on.eq(Cat(*((port.addr == words[n]) & written[n]
+                                 for n in sorted(self.ram_only))).any())
+                     for on, port in zip(ons, ports, strict=True)]
+        write = (bus.w_addr[:abits], bus_data, hit_lane)
+        shadow = (shadow_addr, shadow_data, latch)
+        if self.early_ram_writes:
+            rd_bus, rd_fabric = self._readback_early(m, abits, write, shadow, ports)
+        else:
+            rd_bus, rd_fabric = self._readback_late(m, abits, write, shadow, ports)
+        with m.If(bus.r_stb):
+            m.d.sync += ram_valid.eq(was_written)
+        m.d.comb += bus.r_data.eq(r_word | (rd_bus & ram_valid.replicate(32)))
+        for k, (port, on, data) in enumerate(zip(ports, ons, rd_fabric, strict=True)):
+            on_q = Signal(name=f"ram_rd{k}_on_q")
+            m.d.comb += port.data.eq(data & on_q.replicate(32))
+            if self.early_ram_writes:
+                with m.If(port.en):
+                    m.d.sync += on_q.eq(on)
+            else:
+                m.d.sync += on_q.eq(on)
+
+    def _readback_late(self, m: Module, abits: int, write: tuple, shadow: tuple,
+                       ports: list) -> tuple[Value, list[Value]]:
+        """The read-back RAM written a cycle after the strobe, every port transparent to it;
+        the bus port's data and the fabric ports' (each another copy of the RAM)."""
+        bus = self.bus
+        (w_addr, w_data, w_lanes), (sh_addr, sh_data, latch) = write, shadow
+        m.submodules.readback = mem = Memory(shape=32, depth=1 << abits, init=[])
+        wp = mem.write_port(granularity=8)
+        # The write reaches the RAM one cycle late (from registers: the bus arbitration and the
+        # address decode stay off the RAM's address pins), so the read port is transparent to
+        # it: a read in the cycle after a write sees the new value, a read in a write's own
+        # cycle the old one, as with flip-flops.
+        rp = mem.read_port(transparent_for=(wp,))
+        m.d.comb += [rp.addr.eq(bus.addr[:abits]), rp.en.eq(bus.r_stb)]
         # both sources registered and chosen after the registers: the read strobe (late, from
         # the AXI handshake) reaches one flip-flop, not the select of 37 multiplexers
+        wp_addr, wp_data = Signal(abits, name="readback_w_addr"), Signal(32, name="readback_w_data")
         latch_q, hit_q = Signal(name="readback_latch"), Signal(4, name="readback_hit")
         sh_addr_q, sh_data_q = Signal(abits, name="shadow_w_addr"), Signal(32, name="shadow_w_data")
-        m.d.sync += [latch_q.eq(latch), hit_q.eq(hit_lane), sh_addr_q.eq(shadow_addr),
-                     wp_addr.eq(bus.w_addr[:abits]), sh_data_q.eq(shadow_data),
-                     wp_data.eq(bus_data)]
+        m.d.sync += [latch_q.eq(latch), hit_q.eq(w_lanes), sh_addr_q.eq(sh_addr),
+                     wp_addr.eq(w_addr), sh_data_q.eq(sh_data), wp_data.eq(w_data)]
         m.d.comb += [
             wp.addr.eq(Mux(latch_q, sh_addr_q, wp_addr)),
             wp.en.eq(hit_q | latch_q.replicate(4)),
             wp.data.eq(Mux(latch_q, sh_data_q, wp_data)),
         ]
-        with m.If(bus.r_stb):
-            m.d.sync += ram_valid.eq(was_written)
-        m.d.comb += bus.r_data.eq(r_word | (rp.data & ram_valid.replicate(32)))
         # the fabric's read ports: copies of the RAM, transparent to its (late) write like the
-        # bus's, so a word read in cycle c is the value of c; a word not written since reset
-        # (or no RAM-only register's) reads 0
-        for k in range(self.ram_read_ports):
-            port = getattr(self, f"ram_rd{k}")
+        # bus's, so a word read in cycle c is the value of c
+        fabric = []
+        for port in ports:
             fp = mem.read_port(transparent_for=(wp,))
-            on, on_q = Signal(name=f"ram_rd{k}_on"), Signal(name=f"ram_rd{k}_on_q")
-            m.d.comb += [
-                fp.addr.eq(port.addr),
-                on.eq(Cat(*((port.addr == words[n]) & written[n]
-                            for n in sorted(self.ram_only))).any()),
-                port.data.eq(fp.data & on_q.replicate(32)),
-            ]
-            m.d.sync += on_q.eq(on)
+            m.d.comb += fp.addr.eq(port.addr)
+            fabric.append(fp.data)
+        return rp.data, fabric
+
+    def _readback_early(self, m: Module, abits: int, write: tuple, shadow: tuple,
+                        ports: list) -> tuple[Value, list[Value]]:
+        """The read-back RAM written in the strobe's cycle, with undefined collisions that are
+        never read (``early_ram_writes``); the bus port's data and the fabric ports'."""
+        bus = self.bus
+        (w_addr, w_data, w_lanes), (sh_addr, sh_data, latch) = write, shadow
+        # The bus copy: a bus read never shares a cycle with a bus write (the initiator's rule
+        # in this mode), and the shadow a _LO read latches goes to its _HI word, another
+        # address, in the read's own cycle (the bus writes nothing then): the read of any
+        # later cycle sees every earlier write, as with flip-flops, and no collision is read.
+        m.submodules.readback = mem = bram(32, 1 << abits)
+        wp = mem.write_port(granularity=8)
+        rp = mem.read_port()
+        m.d.comb += [
+            rp.addr.eq(bus.addr[:abits]), rp.en.eq(bus.r_stb),
+            wp.addr.eq(Mux(latch, sh_addr, w_addr)),
+            wp.en.eq(w_lanes | latch.replicate(4)),
+            wp.data.eq(Mux(latch, sh_data, w_data)),
+        ]
+        if not ports:
+            return read_data(m, rp, wp, "readback"), []
+        # The fabric's copy, read only when a port is enabled. A write in a cycle with an
+        # enabled read would collide, and must not be seen by it (with flip-flops it takes
+        # effect a cycle later): it is held and written in the next cycle, which has neither
+        # an enabled read nor another bus write (the preconditions in the class doc), so a
+        # read of any later cycle sees it.
+        m.submodules.readback_fabric = fmem = bram(32, 1 << abits)
+        fwp = fmem.write_port(granularity=8)
+        reading = Signal(name="ram_rd_reading")
+        held_v = Signal(name="ram_rd_write_held")
+        held_addr, held_data = Signal(abits, name="ram_rd_held_addr"), Signal(
+            32, name="ram_rd_held_data")
+        held_lanes = Signal(4, name="ram_rd_held_lanes")
+        m.d.comb += reading.eq(Cat(*(port.en for port in ports)).any())
+        m.d.sync += held_v.eq(reading & w_lanes.any())
+        with m.If(reading):
+            m.d.sync += [held_addr.eq(w_addr), held_data.eq(w_data), held_lanes.eq(w_lanes)]
+        m.d.comb += [
+            fwp.addr.eq(Mux(held_v, held_addr, w_addr)),
+            fwp.en.eq(Mux(held_v, held_lanes, Mux(reading, 0, w_lanes))),
+            fwp.data.eq(Mux(held_v, held_data, w_data)),
+        ]
+        fabric = []
+        for k, port in enumerate(ports):
+            fp = fmem.read_port()
+            m.d.comb += [fp.addr.eq(port.addr), fp.en.eq(port.en)]
+            fabric.append(read_data(m, fp, fwp, f"ram_rd{k}"))
+        return read_data(m, rp, wp, "readback"), fabric
 
     def _read_bits(
         self, reg: Register, shadow_hi: dict[str, Signal]

@@ -142,9 +142,10 @@ class MotionDatapath(wiring.Component):
         Format ``ACCEL`` [steps/tick²], 0 = no limit (not on the area-first build).
     jog_jerk : In(32).array(axes)
         Format ``JERK`` [steps/tick³], 0 = trapezoid (not on the area-first build).
-    ramp_cfg_axis, ramp_cfg_stop : Out(range(axes)), Out(1)
+    ramp_cfg_axis, ramp_cfg_stop, ramp_cfg_en : Out(range(axes)), Out(1), Out(1)
         Area-first build only, instead of the three above: the axis entering the ramp in
-        this cycle (when one does) and its mode, 1 = stop.
+        this cycle (when one does), its mode (1 = stop), and whether one does (entries are
+        ``SEQ_RAMP_LATENCY`` cycles apart).
     ramp_accel, ramp_jerk : In(32), In(32)
         Area-first build only: in the cycle after an entry, the values of that axis'
         ``stop_decel`` (``ramp_cfg_stop``) or ``jog_accel``, and of its ``jog_jerk``, as
@@ -200,6 +201,7 @@ class MotionDatapath(wiring.Component):
         tw = STEP_TIMING.width
         if self.area_first:  # the ramp's configuration, read from the bank's block RAM
             ramp_cfg = {"ramp_cfg_axis": Out(range(max(axes, 2))), "ramp_cfg_stop": Out(1),
+                        "ramp_cfg_en": Out(1),
                         "ramp_accel": In(ACCEL.width), "ramp_jerk": In(JERK.width)}
         else:
             ramp_cfg = {"jog_accel": In(ACCEL.width).array(axes),
@@ -471,6 +473,7 @@ class MotionDatapath(wiring.Component):
             m.d.sync += cfg_stop.eq(ramp_stop)
             m.d.comb += [
                 self.ramp_cfg_axis.eq(cur), self.ramp_cfg_stop.eq(ramp_stop),
+                self.ramp_cfg_en.eq(ramp_on),
                 rp.target.eq(Mux(ramp_stop, 0, sel_target)), rp.accel.eq(self.ramp_accel << 6),
                 rp.jerk.eq(Mux(cfg_stop, 0, self.ramp_jerk)),
             ]

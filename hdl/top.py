@@ -116,13 +116,15 @@ class MotionCore(wiring.Component):
         m = Module()
         n = self.axes
         # area-first: the ramp's registers live in the bank's read-back RAM only, read by
-        # the datapath through two more copies of it (no flip-flops, no 4:1 multiplexers)
+        # the datapath through two more copies of it (no flip-flops, no 4:1 multiplexers);
+        # that RAM is written in the bus write's own cycle (no bypass logic around its ports)
         ram_only = [f"AXIS{i}_{r}" for i in range(n) for r in _RAMP_REGS] if self.area_first \
             else []
         m.submodules.bank = bank = CSRBank(self.regmap, AXI_ADDR_WIDTH - 2,
                                            external_w1c=["FAULT", "MATERIAL_EVENT"],
                                            predecoded_writes=True, ram_only=ram_only,
-                                           ram_read_ports=2 if self.area_first else 0)
+                                           ram_read_ports=2 if self.area_first else 0,
+                                           early_ram_writes=bool(self.area_first))
         m.submodules.axil = axil = AXI4LiteSlave(AXI_ADDR_WIDTH, bank,
                                                  full_rate=not self.area_first)
         m.submodules.datapath = dp = self._datapath
@@ -283,5 +285,8 @@ class MotionCore(wiring.Component):
                                                      word(i, "JOG_ACCEL"))),
                             bank.ram_rd1.addr.eq(word(i, "JOG_JERK")),
                         ]
-            m.d.comb += [dp.ramp_accel.eq(bank.ram_rd0.data), dp.ramp_jerk.eq(bank.ram_rd1.data)]
+            # read in entry cycles only (16 cycles apart), as early_ram_writes needs, with bus
+            # writes at least two cycles apart (the half-rate slave above)
+            m.d.comb += [dp.ramp_accel.eq(bank.ram_rd0.data), dp.ramp_jerk.eq(bank.ram_rd1.data),
+                         bank.ram_rd0.en.eq(dp.ramp_cfg_en), bank.ram_rd1.en.eq(dp.ramp_cfg_en)]
         return m

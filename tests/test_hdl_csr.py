@@ -405,7 +405,8 @@ def test_read_and_write_in_one_cycle_read_the_old_value(readback_ram: bool) -> N
     run(tb, readback_ram=readback_ram)
 
 
-def _side_by_side(a: CSRBank, b: CSRBank, seed: int, drive_b=None, hook=None) -> None:
+def _side_by_side(a: CSRBank, b: CSRBank, seed: int, drive_b=None, hook=None,
+                  min_writes: int = 500) -> None:
     """Run two banks under the same random bus and fabric inputs (resets included) for 1500
     cycles: every output port of ``a`` must match ``b``'s port of the same name on every
     cycle. Reads and writes go to map addresses (and unmapped ones); both strobes at once
@@ -440,10 +441,10 @@ def _side_by_side(a: CSRBank, b: CSRBank, seed: int, drive_b=None, hook=None) ->
                 addr = addr if both else rng.choice(words)
             if drive_b is not None:
                 drive_b(ctx)
-            writes += ctx.get(a.bus.w_stb)
             rst = rng.random() < 0.01
             ctx.set(cd.rst, rst)
             after = hook(ctx, rng, rst) if hook is not None else None
+            writes += ctx.get(a.bus.w_stb)
             await ctx.tick()
             for pa, pb, flow in ports:
                 if flow is Out and ctx.get(pa) != ctx.get(pb):
@@ -456,7 +457,7 @@ def _side_by_side(a: CSRBank, b: CSRBank, seed: int, drive_b=None, hook=None) ->
     sim.add_clock(1e-8)
     sim.add_testbench(bench)
     sim.run()
-    assert writes > 500, f"only {writes} writes"
+    assert writes > min_writes, f"only {writes} writes"
 
 
 def test_readback_ram_and_read_mux_agree_on_every_port_every_cycle() -> None:
@@ -544,6 +545,63 @@ def test_ram_only_registers_read_by_the_fabric_as_flip_flops_would_hold_them() -
 
     _side_by_side(a, b, seed=12, hook=hook)
     assert seen["hit"] > 1500 and seen["nonzero"] > 500, seen
+
+
+def test_early_ram_writes_read_as_flip_flops_would_hold_them() -> None:
+    """The read-back RAM written in the strobe's own cycle (``early_ram_writes``, the iCE40
+    build's), with undefined collisions, beside the flip-flop bank under the same random
+    traffic and resets, within the mode's rules (never both strobes, bus writes and enabled
+    fabric reads each at least two cycles apart): every common port matches in every cycle,
+    and each enabled fabric read returns, a cycle later, the register's value of its cycle,
+    held until the next. Every collided read is poisoned (conftest), so one that reached a
+    port would show."""
+    a = CSRBank(external_w1c=["FAULT"], ram_only=RAM_ONLY, ram_read_ports=2,
+                early_ram_writes=True)
+    b = CSRBank(external_w1c=["FAULT"])
+    ram_words = {REGMAP.by_name(n).offset >> 2: b.port(n).value for n in RAM_ONLY}
+    others = [*[r.offset >> 2 for r in REGMAP if r.name not in RAM_ONLY][:20], 15 + 64, 255]
+    seen = {"reads": 0, "nonzero": 0, "held_writes": 0, "same_word": 0}
+    last = {"w": False, "en": False}
+    held = [0, 0]
+
+    def hook(ctx, rng, rst):
+        w = not last["w"] and not ctx.get(a.bus.r_stb) and rng.random() < 0.6
+        for bank in (a, b):  # at most every second cycle, never with a read
+            ctx.set(bank.bus.w_stb, w)
+        last["w"] = bool(ctx.get(a.bus.w_stb))
+        en = not last["en"] and rng.random() < 0.6
+        last["en"] = en
+        seen["held_writes"] += en and last["w"]
+        expect = []
+        for k in range(2):
+            port = getattr(a, f"ram_rd{k}")
+            word = rng.choice(list(ram_words)) if rng.random() < 0.8 else rng.choice(others)
+            ctx.set(port.addr, word)
+            ctx.set(port.en, en)
+            if en and w and rng.random() < 0.5:  # a write to the word being read: deferred
+                seen["same_word"] += 1
+                for bank in (a, b):
+                    ctx.set(bank.bus.w_addr, word)
+            if en:
+                held[k] = 0 if rst or word not in ram_words else ctx.get(ram_words[word])
+            elif rst:
+                held[k] = 0
+            expect.append((k, word, held[k]))
+        seen["reads"] += en
+
+        def after(ctx):
+            bad = []
+            for k, word, value in expect:
+                got = ctx.get(getattr(a, f"ram_rd{k}").data)
+                seen["nonzero"] += value != 0
+                if got != value:
+                    bad.append((f"ram_rd{k} word {word}", got, value))
+            return bad
+        return after
+
+    _side_by_side(a, b, seed=13, hook=hook, min_writes=250)
+    assert seen["reads"] > 400 and seen["nonzero"] > 200 and seen["held_writes"] > 50, seen
+    assert seen["same_word"] > 30, seen
 
 
 def test_ram_only_registers_are_refused_where_they_cannot_work() -> None:

@@ -43,7 +43,8 @@ RAMP_CFG = ("jog_accel", "jog_jerk", "stop_decel")
 class RampConfigRegs(Elaboratable):
     """The ramp configuration of an area-first datapath in flip-flops, as the arrays of the
     other build: answers ``ramp_cfg_axis`` / ``ramp_cfg_stop`` a cycle later with the values
-    of the request cycle (what the bank's block RAM returns)."""
+    of the request cycle, only for a cycle with ``ramp_cfg_en`` (holding the answer
+    otherwise), as the bank's block RAM does."""
 
     def __init__(self, dut: MotionDatapath) -> None:
         self.dut = dut
@@ -55,7 +56,7 @@ class RampConfigRegs(Elaboratable):
         dut = m.submodules.dut = self.dut
         accel, jerk = Signal(32), Signal(32)
         for i in range(dut.axes):
-            with m.If(dut.ramp_cfg_axis == i):
+            with m.If(dut.ramp_cfg_en & (dut.ramp_cfg_axis == i)):
                 m.d.sync += [accel.eq(Mux(dut.ramp_cfg_stop, self.stop_decel[i],
                                           self.jog_accel[i])),
                              jerk.eq(self.jog_jerk[i])]
