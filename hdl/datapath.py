@@ -361,7 +361,7 @@ class MotionDatapath(wiring.Component):
                 ip[i].p0.eq(fifo.rec_p0[i]), ip[i].d1.eq(fifo.rec_d1[i]),
                 *([ip[i].d23_word.eq(fifo.d23_data),
                    ip[i].load_d2.eq(fifo.d23_d2 & (fifo.d23_axis == i)),
-                   ip[i].load_d3.eq(fifo.d23_d3 & (fifo.d23_axis == i))] if self.area_first
+                   ip[i].add_d3.eq(fifo.d23_d3 & (fifo.d23_axis == i))] if self.area_first
                   else [ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i])]),
                 ip[i].rebase_pos.eq(sg[i].pos),
                 ip[i].vel_in.eq(rp.vel_next),
@@ -545,6 +545,8 @@ class MotionDatapath(wiring.Component):
         ]
         m.d.comb += [ip[i].load.eq(load_go) for i in range(n)]
         m.d.comb += [ip[i].advance.eq(advance_all) for i in range(n)]
+        if self.area_first:  # the d3 words for the interpolators' d2 += d3
+            m.d.comb += fifo.advance.eq(advance_all)
 
         def load_all():
             m.d.sync += [remaining.eq(fifo.rec_n_minus1 + 1), last.eq(fifo.rec_last),

@@ -23,11 +23,12 @@ change only at ticks, loads, ramp results and stops, and it advances only at Run
 VMAX check then starts at a flip-flop instead of behind this adder's carry chain, and the
 register sits in the adder's own logic cells.
 
-With ``late_d23`` (the area-first build) a load leaves ``d2`` and ``d3`` alone: the segment
-FIFO hands them out in the cycles after it (``load_d2`` / ``load_d3`` with the raw word
-``d23_word``: ``d2`` is the word, ``d3`` its bits 8..31), before the next advance, their only
-use, and never in a rebase's cycle (the FIFO's flush, a cycle before every rebase, ends the
-hand-out).
+With ``late_d23`` (the area-first build) there is no ``d3`` register, and a load leaves
+``d2`` alone: the segment FIFO hands the record's ``d2`` word out in the cycles after the load
+(``load_d2`` with the raw word ``d23_word``), and its ``d3`` word in the cycles after each
+advance (``add_d3``: ``d2 <- d2 + d3``, ``d3`` the word's bits 8..31), which then leaves
+``d2`` alone too. Both come before the next advance, the only use of ``d2``, and never in a
+rebase's cycle (the FIFO's flush, a cycle before every rebase, ends a hand-out).
 
 ``zero_vel`` lets the datapath stop an axis at once and rebase it one cycle later: the wide
 ``acc``/``d2``/``d3`` rebase then hangs off a register instead of the interlocks' ``kill``.
@@ -61,8 +62,9 @@ class AxisInterpolator(wiring.Component):
     registered_next : bool
         ``vel_next`` from a register (see the module doc); default: combinational.
     late_d23 : bool
-        ``d2`` / ``d3`` loaded after the record start (see the module doc): ``load_d2``,
-        ``load_d3`` and ``d23_word`` instead of ``d2_in`` / ``d3_in``.
+        ``d2`` loaded after the record start and ``d3`` added after each advance (see the
+        module doc): ``load_d2``, ``add_d3`` and ``d23_word`` instead of ``d2_in`` /
+        ``d3_in``.
 
     Members
     -------
@@ -99,7 +101,7 @@ class AxisInterpolator(wiring.Component):
         self.registered_next = bool(registered_next)
         self.late_d23 = bool(late_d23)
         if self.late_d23:
-            d23 = {"load_d2": In(1), "load_d3": In(1), "d23_word": In(32)}
+            d23 = {"load_d2": In(1), "add_d3": In(1), "d23_word": In(32)}
         else:
             d23 = {"d2_in": In(signed(D2.width)), "d3_in": In(signed(D3.width))}
         super().__init__({
@@ -136,8 +138,10 @@ class AxisInterpolator(wiring.Component):
         with m.If(self.rebase):
             m.d.sync += [
                 acc.eq(Cat(Const(half, frac), self.rebase_pos)),
-                self.vel.eq(0), d2.eq(0), d3.eq(0),
+                self.vel.eq(0), d2.eq(0),
             ]
+            if not self.late_d23:
+                m.d.sync += d3.eq(0)
         with m.Elif(self.load):
             m.d.sync += [
                 acc.eq(self.p0 << (frac - P0.frac)),
@@ -150,13 +154,15 @@ class AxisInterpolator(wiring.Component):
             with m.If(self.zero_vel):
                 m.d.sync += self.vel.eq(0)
             with m.Elif(self.advance):
-                m.d.sync += [self.vel.eq(advanced), d2.eq(d2 + d3)]
+                m.d.sync += self.vel.eq(advanced)
+                if not self.late_d23:
+                    m.d.sync += d2.eq(d2 + d3)
             with m.Elif(self.set_vel):
                 m.d.sync += self.vel.eq(self.vel_in)
         if self.late_d23:  # never with an advance or a rebase (see the module doc)
             word = self.d23_word
             with m.If(self.load_d2):
                 m.d.sync += d2.eq(word.as_signed() << (ACC_FRAC - D2.frac))
-            with m.If(self.load_d3):
-                m.d.sync += d3.eq(word[32 - D3.width:].as_signed())
+            with m.Elif(self.add_d3):
+                m.d.sync += d2.eq(d2 + word[32 - D3.width:].as_signed())
         return m

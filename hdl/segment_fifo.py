@@ -23,12 +23,14 @@ Late d2 / d3 (``late_d23``, the area-first build)
 ------------------------------------------------
 The shadow keeps only what a load needs in its own cycle (``p0``, ``d1``, the header); each
 axis' ``d2`` and ``d3`` words go to a small block RAM as they are captured (two banks, one
-for the shadow's record, one for the record taken last). ``take`` in cycle ``t`` (without
-``flush``) hands them out one word a cycle: ``d23_data`` holds axis ``a``'s ``d2`` word in
-cycle ``t + 2 + 2a`` (``d23_d2``) and its ``d3`` word (``d3`` in bits 8..31) in cycle
-``t + 3 + 2a`` (``d23_d3``), ``d23_axis = a``. A ``flush`` stops the hand-out. The
-interpolators load them there, long before their next advance (the next tick), which is the
-only use of d2 and d3; nothing else sees the difference. The timing above is unchanged.
+for the shadow's record, one for the record taken last, which stays there until the next
+take). ``take`` in cycle ``t`` (without ``flush``) hands out the taken record's ``d2`` words
+one a cycle: ``d23_data`` holds axis ``a``'s ``d2`` word in cycle ``t + 2 + a``
+(``d23_d2``, ``d23_axis = a``). ``advance`` in cycle ``t`` (an interpolator tick inside a
+record) hands out its ``d3`` words the same way (``d23_d3``; ``d3`` in bits 8..31), for the
+interpolators to add to their ``d2``: so no interpolator keeps ``d3``. A ``flush`` stops a
+hand-out. The interpolators take the words long before their next advance (the next tick),
+the only use of ``d2``; nothing else sees the difference. The timing above is unchanged.
 """
 
 from __future__ import annotations
@@ -80,9 +82,12 @@ class SegmentFifo(wiring.Component):
     rec_p0, rec_d1, rec_d2, rec_d3 : Out(signed).array(axes)
         Its raw per-axis fields (formats ``P0``, ``D1``, ``D2``, ``D3``; no ``rec_d2`` /
         ``rec_d3`` with ``late_d23``).
+    advance : In(1)
+        ``late_d23`` only: an interpolator tick inside the taken record (never with
+        ``take``); hands out its ``d3`` words.
     d23_data : Out(32), d23_axis : Out(range(axes)), d23_d2, d23_d3 : Out(1)
-        ``late_d23`` only: the taken record's ``d2`` / ``d3`` words, one per cycle after the
-        take (module doc).
+        ``late_d23`` only: the taken record's ``d2`` words, one per cycle after the take, and
+        its ``d3`` words after an advance (module doc).
     level : Out(range(depth + 1))
         Queued records (memory + shadow).
     empty, full : Out(1)
@@ -99,8 +104,8 @@ class SegmentFifo(wiring.Component):
         self.late_d23 = bool(late_d23)
         self.words = record_words(axes)
         if self.late_d23:
-            fields = {"d23_data": Out(32), "d23_axis": Out(range(max(axes, 2))),
-                      "d23_d2": Out(1), "d23_d3": Out(1)}
+            fields = {"advance": In(1), "d23_data": Out(32),
+                      "d23_axis": Out(range(max(axes, 2))), "d23_d2": Out(1), "d23_d3": Out(1)}
         else:
             fields = {"rec_d2": Out(signed(D2.width)).array(axes),
                       "rec_d3": Out(signed(D3.width)).array(axes)}
@@ -252,7 +257,8 @@ class SegmentFifo(wiring.Component):
         return m
 
     def _late_d23(self, m: Module, base: int, cap_hot: Signal, rdata_q: Signal) -> None:
-        """The d2 / d3 words in two block-RAM banks, handed out after a take (module doc)."""
+        """The d2 / d3 words in two block-RAM banks, handed out after a take or an advance
+        (module doc)."""
         n = self.axes
         ibits = max(1, (2 * n - 1).bit_length())
         m.submodules.d23 = mem = bram(32, 2 << ibits, block=True)  # (small: Yosys would use FFs)
@@ -266,24 +272,28 @@ class SegmentFifo(wiring.Component):
             wp.en.eq(Cat(*(h for h, _ in hot)).any()),
             wp.addr.eq(Cat(index, bank_w)), wp.data.eq(rdata_q),
         ]
-        # the hand-out: word k addressed in cycle t + 1 + k, out in t + 2 + k
-        on, k = Signal(name="d23_on"), Signal(ibits, name="d23_k")
-        out_on, out_k = Signal(name="d23_out_on"), Signal(ibits, name="d23_out_k")
-        m.d.comb += rp.addr.eq(Cat(k, bank_r))
-        m.d.sync += [out_on.eq(on & ~self.flush), out_k.eq(k)]
+        # the hand-out: axis k's word (its d2 after a take, its d3 after an advance)
+        # addressed in cycle t + 1 + k, out in t + 2 + k
+        on, k, d3 = Signal(name="d23_on"), Signal(ibits - 1, name="d23_k"), Signal(name="d23_is_d3")
+        out_on, out_k = Signal(name="d23_out_on"), Signal(ibits - 1, name="d23_out_k")
+        out_d3 = Signal(name="d23_out_d3")
+        m.d.comb += rp.addr.eq(Cat(d3, k, bank_r))
+        m.d.sync += [out_on.eq(on & ~self.flush), out_k.eq(k), out_d3.eq(d3)]
         with m.If(on):
             m.d.sync += k.eq(k + 1)
-            with m.If(k == 2 * n - 1):
+            with m.If(k == n - 1):
                 m.d.sync += on.eq(0)
         with m.If(self.take):
             # the shadow's bank becomes the taken record's; the next prefetch fills the other
-            m.d.sync += [on.eq(1), k.eq(0), bank_r.eq(bank_w), bank_w.eq(~bank_w)]
+            m.d.sync += [on.eq(1), k.eq(0), d3.eq(0), bank_r.eq(bank_w), bank_w.eq(~bank_w)]
+        with m.Elif(self.advance):
+            m.d.sync += [on.eq(1), k.eq(0), d3.eq(1)]
         with m.If(self.flush):
             m.d.sync += on.eq(0)
         m.d.comb += [
             self.d23_data.eq(read_data(m, rp, wp, "d23")),
-            self.d23_axis.eq(out_k[1:]),
-            self.d23_d2.eq(out_on & ~out_k[0]), self.d23_d3.eq(out_on & out_k[0]),
+            self.d23_axis.eq(out_k),
+            self.d23_d2.eq(out_on & ~out_d3), self.d23_d3.eq(out_on & out_d3),
         ]
 
 

@@ -1,8 +1,9 @@
 """``hdl.interpolator.AxisInterpolator`` with ``registered_next`` (the area-first build)
 beside the combinational one: the same positions and velocities in every cycle, as long as
 an advance comes at least two cycles after ``vel`` or ``d2`` last changed (the datapath's
-ticks do), and ``vel_next`` one cycle late. With ``late_d23`` as well (d2 / d3 loaded in the
-cycles after a load, as the segment FIFO hands them out): the same, outside those cycles."""
+ticks do), and ``vel_next`` one cycle late. With ``late_d23`` as well (a load's d2 handed
+over in a cycle after it and its d3 added to d2 in a cycle after each advance, as the segment
+FIFO hands them out): the same, outside those cycles."""
 
 from __future__ import annotations
 
@@ -21,23 +22,28 @@ INPUTS = ("load", "advance", "set_vel", "rebase", "zero_vel")
 def _run(events: list[dict], cycles: int) -> list[tuple]:
     """Drive the variants with ``events[c]`` (inputs of cycle c); return per cycle (cmd, vel,
     vel_next) of each: combinational, registered, registered with late d2 / d3 (fed a load's
-    d2 two cycles after it and its d3 three, unless a rebase comes first, as the FIFO does)."""
+    d2 word two cycles after it, and that record's d3 word two cycles after each advance,
+    unless a rebase comes first, as the FIFO does)."""
     comb, reg = AxisInterpolator(K), AxisInterpolator(K, registered_next=True)
     late = AxisInterpolator(K, registered_next=True, late_d23=True)
     m = Module()
     m.submodules.comb, m.submodules.reg, m.submodules.late = comb, reg, late
     trace: list[tuple] = []
-    d23: dict[int, tuple[str, int]] = {}  # cycle -> (load_d2 / load_d3, word)
+    d23: dict[int, tuple[str, int]] = {}  # cycle -> (load_d2 / add_d3, word)
+    d3_word = [None]  # the last loaded record's d3 word (header nibbles as garbage)
 
     async def bench(ctx):
         for c in range(cycles):
             ev = events[c] if c < len(events) else {}
-            if ev.get("rebase"):
+            if ev.get("rebase"):  # (its d3 is 0: the FIFO, flushed, hands out nothing)
+                d3_word[0] = None
                 for k in [k for k in d23 if k >= c]:
                     del d23[k]
             if ev.get("load"):
                 d23[c + 2] = ("load_d2", ev["d2_in"] & 0xFFFF_FFFF)
-                d23[c + 3] = ("load_d3", (ev["d3_in"] & 0xFF_FFFF) << 8 | 0xA5)
+                d3_word[0] = (ev["d3_in"] & 0xFF_FFFF) << 8 | 0xA5
+            elif ev.get("advance") and d3_word[0] is not None:
+                d23[c + 2] = ("add_d3", d3_word[0])
             for dut in (comb, reg, late):
                 for name in INPUTS:
                     ctx.set(getattr(dut, name), ev.get(name, 0))
@@ -45,7 +51,7 @@ def _run(events: list[dict], cycles: int) -> list[tuple]:
                     if name in ev and (dut is not late or name not in ("d2_in", "d3_in")):
                         ctx.set(getattr(dut, name), ev[name])
             ctx.set(late.load_d2, 0)
-            ctx.set(late.load_d3, 0)
+            ctx.set(late.add_d3, 0)
             ctx.set(late.d23_word, 0x5A5A_5A5A)  # garbage outside the hand-out
             if c in d23:
                 ctx.set(getattr(late, d23[c][0]), 1)
@@ -113,22 +119,22 @@ def test_an_advance_right_after_a_change_is_what_the_precondition_excludes():
 
 
 def test_late_d2_d3_match_the_interpolator_that_loads_them_at_once():
-    """No advance or load in the four cycles after a load (the datapath's ticks are at least
-    32 cycles apart): positions and velocities agree in every cycle, vel_next from the cycle
-    after the d3 word on."""
+    """No advance or load in the four cycles after a load or an advance (the datapath's ticks
+    are at least 32 cycles apart): positions and velocities agree in every cycle, vel_next
+    from the cycle after the d2 or d3 word on."""
     rng = random.Random(11)
-    n = 4000
+    n = 5000
     events = _random_events(rng, n)
     for c, ev in enumerate(events):
-        if ev.get("load"):
+        if ev.get("load") or ev.get("advance"):
             for k in range(c + 1, min(c + 5, n)):
                 if events[k].get("load") or events[k].get("advance"):
                     events[k] = {}
     trace = _run(events, n)
     loads = [c for c, e in enumerate(events) if e.get("load")]
-    advances = sum(e.get("advance", 0) for e in events)
-    assert len(loads) > 100 and advances > 300, (len(loads), advances)
-    window = {k for c in loads for k in range(c + 1, c + 5)}
+    advances = [c for c, e in enumerate(events) if e.get("advance")]
+    assert len(loads) > 80 and len(advances) > 300, (len(loads), len(advances))
+    window = {k for c in loads + advances for k in range(c + 1, c + 5)}
     for c, t in enumerate(trace):
         assert t[6:8] == t[3:5], f"cycle {c}: (cmd, vel) late {t[6:8]} registered {t[3:5]}"
         if c not in window:

@@ -1,11 +1,13 @@
-"""``hdl.segment_fifo.SegmentFifo(late_d23=True)``: the d2 / d3 hand-out after a take.
+"""``hdl.segment_fifo.SegmentFifo(late_d23=True)``: the d2 / d3 hand-outs after a take and
+after an advance.
 
-Random records (random 32-bit words) are written, taken at random (at least ``2 axes + 3``
-cycles apart, as the datapath's ticks are) and sometimes flushed. After a take in cycle ``t``
-without a flush, axis ``a``'s d2 word must be on ``d23_data`` with ``d23_d2`` in cycle
-``t + 2 + 2a`` and its last word (d3 in bits 8..31) with ``d23_d3`` in cycle ``t + 3 + 2a``,
-``d23_axis = a``; no strobe in any other cycle, and none after a flush cut a hand-out short.
-The shadow's fields a load takes at once (``rec_p0``, ``rec_d1``) stay as they were.
+Random records (random 32-bit words) are written, taken or advanced at random (at least
+``axes + 3`` cycles apart, as the datapath's ticks are; an advance only while a taken record
+runs) and sometimes flushed. After a take in cycle ``t`` without a flush, axis ``a``'s d2
+word must be on ``d23_data`` with ``d23_d2`` in cycle ``t + 2 + a``, ``d23_axis = a``; after
+an advance, the taken record's last word of axis ``a`` (d3 in bits 8..31) with ``d23_d3``
+in the same cycles; no strobe in any other cycle, and none after a flush cut a hand-out
+short. The shadow's fields a load takes at once (``rec_p0``, ``rec_d1``) stay as they were.
 """
 
 from __future__ import annotations
@@ -24,15 +26,16 @@ def _run(axes: int, seed: int, cycles: int = 3000) -> tuple[int, int]:
     words_per = record_words(axes)
     base = 1 if words_per > 4 * axes else 0
     dut = SegmentFifo(axes, depth=4, late_d23=True)
-    checked = [0, 0]  # hand-outs completed, flushes
+    checked = [0, 0, 0]  # take hand-outs completed, flushes, advance hand-outs completed
 
     async def bench(ctx):
         queue: list[list[int]] = []  # records written, not yet taken (order of the FIFO)
         writing: list[int] = []  # words of the record being written
         expect: dict[int, tuple[str, int, int]] = {}  # cycle -> (strobe, axis, word)
         last_take = -100
+        running: list[int] | None = None  # the record taken last, until a flush
         for c in range(cycles):
-            take = flush = 0
+            take = flush = advance = 0
             ctx.set(dut.w_stb, 0)
             if not writing and ctx.get(dut.level) < 3 and rng.random() < 0.3:  # never full
                 writing = [rng.getrandbits(32) for _ in range(words_per)]
@@ -41,12 +44,15 @@ def _run(axes: int, seed: int, cycles: int = 3000) -> tuple[int, int]:
                 ctx.set(dut.w_data, writing[0])
                 ctx.set(dut.w_stb, 1)
                 writing = writing[1:]
-            if (ctx.get(dut.rec_valid) and c - last_take >= 2 * axes + 3
-                    and rng.random() < 0.2):
-                take = 1
+            if c - last_take >= axes + 3 and rng.random() < 0.2:
+                if ctx.get(dut.rec_valid) and (running is None or rng.random() < 0.5):
+                    take = 1
+                elif running is not None:
+                    advance = 1
             if rng.random() < 0.004:
                 flush = 1
             ctx.set(dut.take, take)
+            ctx.set(dut.advance, advance)
             ctx.set(dut.flush, flush)
             if take:
                 rec = queue.pop(0)
@@ -58,10 +64,16 @@ def _run(axes: int, seed: int, cycles: int = 3000) -> tuple[int, int]:
                     assert ctx.get(dut.rec_p0[a]) & (1 << 36) - 1 == p0
                 if not flush:
                     for a in range(axes):
-                        expect[c + 2 + 2 * a] = ("d2", a, rec[base + 4 * a + 2])
-                        expect[c + 3 + 2 * a] = ("d3", a, rec[base + 4 * a + 3])
+                        expect[c + 2 + a] = ("d2", a, rec[base + 4 * a + 2])
+                running = rec
+                last_take = c
+            if advance:
+                if not flush:
+                    for a in range(axes):
+                        expect[c + 2 + a] = ("d3", a, running[base + 4 * a + 3])
                 last_take = c
             if flush:
+                running = None
                 queue.clear()
                 writing = []
                 checked[1] += 1
@@ -81,18 +93,19 @@ def _run(axes: int, seed: int, cycles: int = 3000) -> tuple[int, int]:
                     assert data == word, (c, want, hex(data))
                 else:
                     assert data >> 8 == word >> 8, (c, want, hex(data))
-                    checked[0] += a == axes - 1
+                    checked[2] += a == axes - 1
+                checked[0] += kind == "d2" and a == axes - 1
             await ctx.tick()
 
     sim = Simulator(dut)
     sim.add_clock(1e-6)
     sim.add_testbench(bench)
     sim.run()
-    return checked[0], checked[1]
+    return checked[0], checked[1], checked[2]
 
 
 @pytest.mark.parametrize("axes", [1, 2, 4])
 @pytest.mark.parametrize("seed", [1, 2])
-def test_late_d2_d3_hand_out_follows_every_take(axes, seed):
-    handed, flushes = _run(axes, 100 * axes + seed)
-    assert handed > 30 and flushes > 2, (handed, flushes)
+def test_late_d2_d3_hand_out_follows_every_take_and_advance(axes, seed):
+    handed, flushes, advanced = _run(axes, 100 * axes + seed)
+    assert handed > 30 and flushes > 2 and advanced > 30, (handed, flushes, advanced)
