@@ -89,6 +89,10 @@ class AXI4LiteSlave(wiring.Component):
         most; one transaction's timing is the same (strobe one cycle after the handshake,
         response one after the strobe), and a master that waits for each response (as
         cocotbext-axi's ``AxiLiteMaster`` does, 4 cycles apart) never sees the difference.
+        The CSR bus' ``w_addr``, ``w_data`` and ``w_mask`` then hold through the cycle after
+        ``w_stb`` (an entry is refilled only at the end of a cycle in which it is empty,
+        and the strobe empties it at its own end), which ``CSRBank(bare_strobes=...)``
+        relies on.
 
     Members
     -------

@@ -86,12 +86,16 @@ def _group_name(reg: Register) -> str:
 
 
 def _members(regmap: RegisterMap, external_w1c: frozenset[str],
-             ram_only: frozenset[str] = frozenset()) -> dict[str, Out]:
+             ram_only: frozenset[str] = frozenset(),
+             bare: frozenset[str] = frozenset()) -> dict[str, Out]:
     """One port group per register (one per 64-bit pair), one member per field; none for
-    the ``ram_only`` registers."""
+    the ``ram_only`` registers, only ``stb`` for the ``bare`` strobe registers."""
     groups: dict[str, Out] = {}
     for reg in regmap:
         if reg.name in ram_only:
+            continue
+        if reg.name in bare:
+            groups[_group_name(reg)] = Out(wiring.Signature({"stb": Out(1)}))
             continue
         if reg.wide is not None:
             if reg.half == 1:
@@ -168,6 +172,12 @@ class CSRBank(wiring.Component):
         ``RW`` register with reset value 0).
     ram_read_ports : int
         Number of ``ram_rd<k>`` ports (default 0). Each port is another copy of the RAM.
+    bare_strobes : iterable of str
+        Strobe registers (every field ``WS``) whose written value the bank does not keep: their
+        port group is ``stb`` alone, and the fabric takes the value from the bus, whose
+        initiator must hold ``w_data`` and ``w_mask`` through the cycle after ``w_stb`` (the
+        area-first ``AXI4LiteSlave(full_rate=False)`` does): 32 flip-flops fewer for a
+        32-bit field.
     early_ram_writes : bool
         Write the read-back RAM in the write strobe's own cycle (default: a cycle later, from
         registers, with every port transparent to that late write, which Yosys builds from
@@ -226,6 +236,7 @@ class CSRBank(wiring.Component):
         ram_only: Iterable[str] = (),
         ram_read_ports: int = 0,
         early_ram_writes: bool = False,
+        bare_strobes: Iterable[str] = (),
     ) -> None:
         if not isinstance(regmap, RegisterMap):
             raise TypeError(f"Register map must be a RegisterMap, not {regmap!r}")
@@ -265,6 +276,12 @@ class CSRBank(wiring.Component):
             raise ValueError(f"RAM read ports serve RAM-only registers: name at least one in "
                              f"ram_only, or ask for 0 ports, not {ram_read_ports!r}")
         self.ram_read_ports = ram_read_ports
+        self.bare_strobes = frozenset(bare_strobes)
+        for name in sorted(self.bare_strobes):
+            reg = regmap.by_name(name)
+            if not all(reg.field_access(f) is Access.WS for f in reg.fields):
+                raise ValueError(f"A bare strobe register must have only strobe fields, "
+                                 f"not {name!r}")
         if not isinstance(early_ram_writes, bool):
             raise TypeError(f"Early RAM writes must be a bool, not {early_ram_writes!r}")
         self.early_ram_writes = early_ram_writes
@@ -282,7 +299,8 @@ class CSRBank(wiring.Component):
         self._offsets = sorted({o for _, o in self._where.values()})
         sel_w = self.address_lines_width if predecoded_writes else 0
         super().__init__({"bus": In(CSRSignature(addr_width, sel_w)),
-                          **_members(regmap, external, self.ram_only), **ram_rd})
+                          **_members(regmap, external, self.ram_only, self.bare_strobes),
+                          **ram_rd})
 
     @staticmethod
     def readback_addr_width(regmap: RegisterMap) -> int:
@@ -646,7 +664,7 @@ class CSRBank(wiring.Component):
         w1c = [f for f in reg.fields if reg.field_access(f) is Access.W1C]
         if ws:
             m.d.sync += group.stb.eq(hit & (self.bus.w_mask != 0))
-            for f in ws:
+            for f in ws if reg.name not in self.bare_strobes else ():
                 m.d.sync += getattr(group, f.name).eq(
                     Mux(hit, wd[f.offset:f.offset + f.width], 0))
         for f in w1c:

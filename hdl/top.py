@@ -124,7 +124,9 @@ class MotionCore(wiring.Component):
                                            external_w1c=["FAULT", "MATERIAL_EVENT"],
                                            predecoded_writes=True, ram_only=ram_only,
                                            ram_read_ports=2 if self.area_first else 0,
-                                           early_ram_writes=bool(self.area_first))
+                                           early_ram_writes=bool(self.area_first),
+                                           bare_strobes=["SEG_DATA"] if self.area_first
+                                           else [])
         m.submodules.axil = axil = AXI4LiteSlave(AXI_ADDR_WIDTH, bank,
                                                  full_rate=not self.area_first)
         m.submodules.datapath = dp = self._datapath
@@ -207,8 +209,17 @@ class MotionCore(wiring.Component):
         # (CTRL.ABORT acts from the second cycle after its write strobe, not the first): the
         # bank's strobe flip-flop sits far from the step generators it blocks.
         ctrl = bank.ctrl
+        if self.area_first:
+            # SEG_DATA is a bare strobe there: its word, disabled bytes 0, is still on the CSR
+            # bus in the strobe's cycle (the half-rate slave holds it through the cycle after
+            # w_stb), so the bank keeps no copy of it
+            bus = bank.bus
+            seg_word = Cat(*[bus.w_data[8 * k:8 * k + 8] & bus.w_mask[k].replicate(8)
+                             for k in range(4)])
+        else:
+            seg_word = bank.seg_data.word
         m.d.comb += [
-            dp.word_data.eq(bank.seg_data.word), dp.word_stb.eq(bank.seg_data.stb),
+            dp.word_data.eq(seg_word), dp.word_stb.eq(bank.seg_data.stb),
             dp.start.eq(ctrl.start), dp.stop.eq(ctrl.stop), dp.abort.eq(ctrl.abort),
             dp.kill.eq(ilk.kill), dp.stop_request.eq(ilk.stop_request),
             dp.inhibit_pos.eq(ilk.inhibit_pos), dp.inhibit_neg.eq(ilk.inhibit_neg),
