@@ -60,6 +60,9 @@ from sw.formats import (
     ACC_FRAC,
     ACCEL,
     D1,
+    D2,
+    D2_ACC,
+    D3,
     JERK,
     N_MAX_LOG2,
     POSITION,
@@ -359,9 +362,8 @@ class MotionDatapath(wiring.Component):
                 zero_timing[i].eq((self.step_len[i] == 0) | (self.step_space[i] == 0)
                                   | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
                 ip[i].p0.eq(fifo.rec_p0[i]), ip[i].d1.eq(fifo.rec_d1[i]),
-                *([ip[i].d23_word.eq(fifo.d23_data),
-                   ip[i].load_d2.eq(fifo.d23_d2 & (fifo.d23_axis == i)),
-                   ip[i].add_d3.eq(fifo.d23_d3 & (fifo.d23_axis == i))] if self.area_first
+                *([ip[i].d2_slot.eq(rp.svc_valid & (rp.svc_axis_out == i)),
+                   ip[i].d2_now.eq(rp.svc_sum[:D2_ACC.width])] if self.area_first
                   else [ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i])]),
                 ip[i].rebase_pos.eq(sg[i].pos),
                 ip[i].vel_in.eq(rp.vel_next),
@@ -545,8 +547,20 @@ class MotionDatapath(wiring.Component):
         ]
         m.d.comb += [ip[i].load.eq(load_go) for i in range(n)]
         m.d.comb += [ip[i].advance.eq(advance_all) for i in range(n)]
-        if self.area_first:  # the d3 words for the interpolators' d2 += d3
-            m.d.comb += fifo.advance.eq(advance_all)
+        if self.area_first:
+            # the interpolators' d2 lives in the ramp's register file (its d2 service, idle
+            # ramp only: loads and advances are Armed / Run ticks): the FIFO hands out a
+            # record's d2 words after the load (d2 = word) and its d3 words after each
+            # advance (d2 += d3), the service adds and keeps them, and each interpolator
+            # takes its new d2 two cycles later for vel + d2
+            word = fifo.d23_data
+            m.d.comb += [
+                fifo.advance.eq(advance_all),
+                rp.svc_read.eq(fifo.d23_d2 | fifo.d23_d3), rp.svc_load.eq(fifo.d23_d2),
+                rp.svc_axis.eq(fifo.d23_axis),
+                rp.svc_y.eq(Mux(fifo.d23_d2, word.as_signed() << (ACC_FRAC - D2.frac),
+                                word[32 - D3.width:].as_signed())),
+            ]
 
         def load_all():
             m.d.sync += [remaining.eq(fifo.rec_n_minus1 + 1), last.eq(fifo.rec_last),

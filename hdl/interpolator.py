@@ -23,12 +23,12 @@ change only at ticks, loads, ramp results and stops, and it advances only at Run
 VMAX check then starts at a flip-flop instead of behind this adder's carry chain, and the
 register sits in the adder's own logic cells.
 
-With ``late_d23`` (the area-first build) there is no ``d3`` register, and a load leaves
-``d2`` alone: the segment FIFO hands the record's ``d2`` word out in the cycles after the load
-(``load_d2`` with the raw word ``d23_word``), and its ``d3`` word in the cycles after each
-advance (``add_d3``: ``d2 <- d2 + d3``, ``d3`` the word's bits 8..31), which then leaves
-``d2`` alone too. Both come before the next advance, the only use of ``d2``, and never in a
-rebase's cycle (the FIFO's flush, a cycle before every rebase, ends a hand-out).
+With ``late_d23`` (the area-first build) there is no ``d2`` or ``d3`` register: the
+datapath keeps ``d2`` elsewhere (the ramp's d2 service, :class:`hdl.ramp_seq.SeqRamp`) and
+brings each new ``d2`` in a cycle after a load or an advance (``d2_slot`` with ``d2_now``),
+where ``vel_next`` takes ``vel + d2_now`` (it holds otherwise); ``advance`` takes
+``vel_next`` as with ``registered_next``. That cycle comes before the next advance, the only
+use of ``vel_next`` but the VMAX check's (both at the next tick), never in a rebase's.
 
 ``zero_vel`` lets the datapath stop an axis at once and rebase it one cycle later: the wide
 ``acc``/``d2``/``d3`` rebase then hangs off a register instead of the interlocks' ``kill``.
@@ -62,9 +62,8 @@ class AxisInterpolator(wiring.Component):
     registered_next : bool
         ``vel_next`` from a register (see the module doc); default: combinational.
     late_d23 : bool
-        ``d2`` loaded after the record start and ``d3`` added after each advance (see the
-        module doc): ``load_d2``, ``add_d3`` and ``d23_word`` instead of ``d2_in`` /
-        ``d3_in``.
+        No ``d2`` / ``d3`` registers (see the module doc; needs ``registered_next``):
+        ``d2_slot`` and ``d2_now`` instead of ``d2_in`` / ``d3_in``.
 
     Members
     -------
@@ -100,8 +99,11 @@ class AxisInterpolator(wiring.Component):
         self.tick_log2 = tick_log2
         self.registered_next = bool(registered_next)
         self.late_d23 = bool(late_d23)
+        if self.late_d23 and not self.registered_next:
+            self._MustUse__silence = True  # never elaborated: do not warn about it
+            raise ValueError("late_d23 needs registered_next")
         if self.late_d23:
-            d23 = {"load_d2": In(1), "add_d3": In(1), "d23_word": In(32)}
+            d23 = {"d2_slot": In(1), "d2_now": In(signed(D2_ACC.width))}
         else:
             d23 = {"d2_in": In(signed(D2.width)), "d3_in": In(signed(D3.width))}
         super().__init__({
@@ -129,19 +131,20 @@ class AxisInterpolator(wiring.Component):
         d3 = Signal(signed(D3.width))
 
         m.d.comb += self.cmd.eq(acc[frac:])
-        if self.registered_next:
+        if self.late_d23:
+            with m.If(self.d2_slot):
+                m.d.sync += self.vel_next.eq(self.vel + self.d2_now)
+            advanced = self.vel_next
+        elif self.registered_next:
             m.d.sync += self.vel_next.eq(self.vel + d2)
             advanced = self.vel_next
         else:
             m.d.comb += self.vel_next.eq(self.vel + d2)
             advanced = self.vel + d2
         with m.If(self.rebase):
-            m.d.sync += [
-                acc.eq(Cat(Const(half, frac), self.rebase_pos)),
-                self.vel.eq(0), d2.eq(0),
-            ]
+            m.d.sync += [acc.eq(Cat(Const(half, frac), self.rebase_pos)), self.vel.eq(0)]
             if not self.late_d23:
-                m.d.sync += d3.eq(0)
+                m.d.sync += [d2.eq(0), d3.eq(0)]
         with m.Elif(self.load):
             m.d.sync += [
                 acc.eq(self.p0 << (frac - P0.frac)),
@@ -159,10 +162,4 @@ class AxisInterpolator(wiring.Component):
                     m.d.sync += d2.eq(d2 + d3)
             with m.Elif(self.set_vel):
                 m.d.sync += self.vel.eq(self.vel_in)
-        if self.late_d23:  # never with an advance or a rebase (see the module doc)
-            word = self.d23_word
-            with m.If(self.load_d2):
-                m.d.sync += d2.eq(word.as_signed() << (ACC_FRAC - D2.frac))
-            with m.Elif(self.add_d3):
-                m.d.sync += d2.eq(d2 + word[32 - D3.width:].as_signed())
         return m

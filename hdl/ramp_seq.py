@@ -65,6 +65,16 @@ Word ``Z`` is never written: it reads 0 (the files' initial value). The trapezoi
 (``J == 0``) runs the same steps: its ``m'`` is ``ms`` (so ``a' = a``), its ``brake'`` is
 ``brake``, its ``applied`` is ``A`` and its snap is ``A == 0 or r <= A``.
 
+The d2 service. Outside a sequence (in Run, while no axis ramps) the adder and ``rf_x``
+keep each axis' forward-difference ``d2`` for the interpolators, which then have no ``d2``
+register or adder of their own (word ``D2 + a``): ``svc_read`` in cycle ``c`` (never with an
+axis in flight or entering) reads axis ``svc_axis``'s word (``svc_load``: 0 instead) and
+takes ``svc_y``, cycle ``c + 1`` adds them and writes the sum back, and in cycle ``c + 2``
+the sum is on ``svc_sum`` with ``svc_valid``. One read per cycle, pipelined, but not one
+axis in two cycles in a row (its word is written in the second). The datapath
+feeds it the segment FIFO's hand-outs: a record's ``d2`` word after a load (``svc_load``)
+and its ``d3`` after each advance, so ``d2 <- d2 + d3``.
+
 Between two flip-flops there is a block RAM's read port (or a bypass register), one LUT
 (the operand select, with the subtract's inversion) and the carry chain, then the register
 file's write select. On the 4-axis iCE40 build this unit costs 695 LUT4 and 8 of the 32
@@ -76,6 +86,7 @@ from __future__ import annotations
 
 from amaranth import Module, Mux, Signal, signed
 from amaranth.lib import wiring
+from amaranth.lib.wiring import In, Out
 
 from sw.formats import VEL_ACC
 
@@ -94,6 +105,8 @@ _STEPS = SEQ_RAMP_LATENCY - 1  # steps 1..15
 # register-file words (Z is never written: it reads 0; an address with no step
 # enabled is 0, word Z)
 _Z, _A, _B, _V, _J, _R, _M, _U, _BM, _T, _BN = range(11)
+_D2 = 16  # rf_x words 16 + a: axis a's d2 (the d2 service)
+_SVC_AXES = 16  # axes the d2 service can serve (in_axis is 4 bits)
 
 
 class SeqRamp(wiring.Component):
@@ -107,7 +120,12 @@ class SeqRamp(wiring.Component):
     late_operands = ("accel", "jerk")
 
     def __init__(self) -> None:
-        super().__init__(ramp_unit_members())
+        super().__init__({
+            **ramp_unit_members(),
+            "svc_read": In(1), "svc_load": In(1), "svc_axis": In(4),
+            "svc_y": In(signed(_W)),
+            "svc_valid": Out(1), "svc_axis_out": Out(4), "svc_sum": Out(signed(_W)),
+        })
 
     def elaborate(self, platform) -> Module:
         m = Module()
@@ -133,7 +151,7 @@ class SeqRamp(wiring.Component):
         # port); word Z is never written and reads 0. No step uses a word read in the cycle
         # it is written (the bypass registers serve that step), so collisions are left
         # undefined (hdl.bram; the tests poison them)
-        m.submodules.rf_x = rf_x = bram(_W, 16, block=True)
+        m.submodules.rf_x = rf_x = bram(_W, _D2 + _SVC_AXES, block=True)
         m.submodules.rf_y = rf_y = bram(_W, 16, block=True)
         xr, xw = rf_x.read_port(), rf_x.write_port()
         yr, yw = rf_y.read_port(), rf_y.write_port()
@@ -154,6 +172,8 @@ class SeqRamp(wiring.Component):
         s_neg = S[_W - 1]
         with m.If(go):
             m.d.sync += [PX.eq(self.target), PY.eq(self.vel)]
+        with m.Elif(self.svc_read):
+            m.d.sync += [PX.eq(S), PY.eq(self.svc_y)]
         with m.Else():
             m.d.sync += [PX.eq(S), PY.eq(S)]
         px_zero = Signal()
@@ -230,9 +250,18 @@ class SeqRamp(wiring.Component):
 
         # the operands of step k + 1, chosen in step k: (X word, X bypass, Y word, Y bypass,
         # subtract); the words are read in step k, the bypass registers hold step k's sum
-        x_addr, y_addr = Signal(4), Signal(4)
+        x_addr, y_addr = Signal(range(_D2 + _SVC_AXES)), Signal(4)
+        # the d2 service: read in c (the word, or Z for a load), X + PY in c + 1
+        svc_wr, svc_out = Signal(name="svc_write"), Signal(name="svc_out")
+        svc_a, svc_a_out = Signal(4, name="svc_write_axis"), Signal(4, name="svc_out_axis")
+        m.d.sync += [svc_wr.eq(self.svc_read), svc_a.eq(self.svc_axis),
+                     svc_out.eq(svc_wr), svc_a_out.eq(svc_a)]
+        m.d.comb += [self.svc_valid.eq(svc_out), self.svc_axis_out.eq(svc_a_out),
+                     self.svc_sum.eq(PX)]
         with m.If(go):
             m.d.sync += [xb.eq(1), yb.eq(1), sub.eq(1)]  # target - vel
+        with m.Elif(self.svc_read):
+            m.d.sync += [xb.eq(0), yb.eq(1), sub.eq(0)]  # d2 word (or Z) + PY
         with m.Else():
             m.d.sync += [xb.eq(ph[3] | ph[7]),
                          yb.eq(ph[1] | ph[4] & ~trap | ph[6] | ph[13] & ~snap),
@@ -242,7 +271,8 @@ class SeqRamp(wiring.Component):
         m.d.comb += [
             x_addr.eq(and_or([(ph[4], _A), (ph[5] | ph[10], _B), (ph[6] | ph[9], _R),
                              (ph[8], _M), (ph[11], ap_now), (ph[12], ap),
-                             (ph[13] | ph[15], _V)])),
+                             (ph[13] | ph[15], _V),
+                             (self.svc_read & ~self.svc_load, _D2 + self.svc_axis)])),
             y_addr.eq(and_or([(ph[2] | ph[5], _M), (ph[3] | ph[8] | ph[9], _J),
                              (ph[4] | ph[11] | ph[13], _R), (ph[7], _U), (ph[10], mp_now),
                              (ph[14] & ~snap_zero, mp), (ph[15] & ~snap_zero, bp)])),
@@ -252,10 +282,10 @@ class SeqRamp(wiring.Component):
         # the writes: a step's sum, or an entry operand in a step whose sum is not kept
         m.d.comb += [
             xw.en.eq(go | ph[1] | ph[2] | ph[3] | ph[4] | ph[5] | ph[6] | ph[8] | ph[9]
-                     | ph[11] | ph[14]),
+                     | ph[11] | ph[14] | svc_wr),
             xw.addr.eq(and_or([(go, _B), (ph[1], _A), (ph[2], _R), (ph[3], _M), (ph[4], _U),
                               (ph[5], _J), (ph[6], _BM), (ph[8], _V), (ph[9], _T),
-                              (ph[11], _BN), (ph[14], _V)])),
+                              (ph[11], _BN), (ph[14], _V), (svc_wr, _D2 + svc_a)])),
             xw.data.eq(Mux(go, self.brake,
                            Mux(ph[1], self.accel, Mux(ph[5], Jc, Mux(ph[8], Vc, S))))),
             yw.en.eq(go | ph[1] | ph[2] | ph[3] | ph[4] | ph[5] | ph[6] | ph[9] | ph[11]),

@@ -1,9 +1,9 @@
 """``hdl.interpolator.AxisInterpolator`` with ``registered_next`` (the area-first build)
 beside the combinational one: the same positions and velocities in every cycle, as long as
 an advance comes at least two cycles after ``vel`` or ``d2`` last changed (the datapath's
-ticks do), and ``vel_next`` one cycle late. With ``late_d23`` as well (a load's d2 handed
-over in a cycle after it and its d3 added to d2 in a cycle after each advance, as the segment
-FIFO hands them out): the same, outside those cycles."""
+ticks do), and ``vel_next`` one cycle late. With ``late_d23`` as well (no d2 / d3: the new
+d2 given two cycles after each load and advance, as the datapath's d2 service gives it): the
+same, with ``vel_next`` outside those cycles."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from amaranth import Module
 from amaranth.sim import Simulator
 
 from hdl.interpolator import AxisInterpolator
-from sw.formats import D1, D2, D3, P0, POSITION, VEL_ACC
+from sw.formats import ACC_FRAC, D1, D2, D3, P0, POSITION, VEL_ACC
 
 K = 5
 INPUTS = ("load", "advance", "set_vel", "rebase", "zero_vel")
@@ -21,41 +21,37 @@ INPUTS = ("load", "advance", "set_vel", "rebase", "zero_vel")
 
 def _run(events: list[dict], cycles: int) -> list[tuple]:
     """Drive the variants with ``events[c]`` (inputs of cycle c); return per cycle (cmd, vel,
-    vel_next) of each: combinational, registered, registered with late d2 / d3 (fed a load's
-    d2 word two cycles after it, and that record's d3 word two cycles after each advance,
-    unless a rebase comes first, as the FIFO does)."""
+    vel_next) of each: combinational, registered, registered with late d2 / d3 (given the
+    new d2 two cycles after each load and advance, unless a rebase comes first)."""
     comb, reg = AxisInterpolator(K), AxisInterpolator(K, registered_next=True)
     late = AxisInterpolator(K, registered_next=True, late_d23=True)
     m = Module()
     m.submodules.comb, m.submodules.reg, m.submodules.late = comb, reg, late
     trace: list[tuple] = []
-    d23: dict[int, tuple[str, int]] = {}  # cycle -> (load_d2 / add_d3, word)
-    d3_word = [None]  # the last loaded record's d3 word (header nibbles as garbage)
+    slots: dict[int, int] = {}  # cycle -> the d2 the late variant is given then
+    d2 = [0, 0]  # the d2 and d3 the datapath keeps for the late variant (its d2 service)
 
     async def bench(ctx):
         for c in range(cycles):
             ev = events[c] if c < len(events) else {}
-            if ev.get("rebase"):  # (its d3 is 0: the FIFO, flushed, hands out nothing)
-                d3_word[0] = None
-                for k in [k for k in d23 if k >= c]:
-                    del d23[k]
-            if ev.get("load"):
-                d23[c + 2] = ("load_d2", ev["d2_in"] & 0xFFFF_FFFF)
-                d3_word[0] = (ev["d3_in"] & 0xFF_FFFF) << 8 | 0xA5
-            elif ev.get("advance") and d3_word[0] is not None:
-                d23[c + 2] = ("add_d3", d3_word[0])
+            if ev.get("rebase"):  # (the FIFO, flushed, hands out nothing more)
+                d2[:] = [0, 0]
+                for k in [k for k in slots if k >= c]:
+                    del slots[k]
+            elif ev.get("load"):
+                d2[:] = [ev["d2_in"] << (ACC_FRAC - D2.frac), ev["d3_in"]]
+                slots[c + 2] = d2[0]
+            elif ev.get("advance") and not ev.get("zero_vel"):
+                d2[0] += d2[1]
+                slots[c + 2] = d2[0]
             for dut in (comb, reg, late):
                 for name in INPUTS:
                     ctx.set(getattr(dut, name), ev.get(name, 0))
                 for name in ("p0", "d1", "d2_in", "d3_in", "vel_in", "rebase_pos"):
                     if name in ev and (dut is not late or name not in ("d2_in", "d3_in")):
                         ctx.set(getattr(dut, name), ev[name])
-            ctx.set(late.load_d2, 0)
-            ctx.set(late.add_d3, 0)
-            ctx.set(late.d23_word, 0x5A5A_5A5A)  # garbage outside the hand-out
-            if c in d23:
-                ctx.set(getattr(late, d23[c][0]), 1)
-                ctx.set(late.d23_word, d23[c][1])
+            ctx.set(late.d2_slot, c in slots)
+            ctx.set(late.d2_now, slots.get(c, 0x5A_5A5A_5A5A - (1 << 39)))  # garbage outside
             trace.append(tuple(ctx.get(getattr(d, s)) for d in (comb, reg, late)
                                for s in ("cmd", "vel", "vel_next")))
             await ctx.tick()
@@ -119,13 +115,22 @@ def test_an_advance_right_after_a_change_is_what_the_precondition_excludes():
 
 
 def test_late_d2_d3_match_the_interpolator_that_loads_them_at_once():
-    """No advance or load in the four cycles after a load or an advance (the datapath's ticks
-    are at least 32 cycles apart): positions and velocities agree in every cycle, vel_next
-    from the cycle after the d2 or d3 word on."""
+    """As the datapath drives it: no advance or load in the four cycles after a load or an
+    advance (its ticks are at least 32 cycles apart), and no advance after a ramp velocity,
+    a stop or a rebase before the next load (advances are Run ticks, where only loads and
+    advances change the velocity). Positions and velocities agree in every cycle, vel_next
+    from the cycle after the new d2 until the next other change."""
     rng = random.Random(11)
     n = 5000
     events = _random_events(rng, n)
+    stale = True  # no load since the last ramp velocity, stop or rebase
     for c, ev in enumerate(events):
+        if ev.get("advance") and stale:
+            events[c] = ev = {}
+        if ev.get("load"):
+            stale = bool(ev.get("zero_vel"))
+        elif ev:
+            stale = stale or not ev.get("advance")
         if ev.get("load") or ev.get("advance"):
             for k in range(c + 1, min(c + 5, n)):
                 if events[k].get("load") or events[k].get("advance"):
@@ -133,9 +138,21 @@ def test_late_d2_d3_match_the_interpolator_that_loads_them_at_once():
     trace = _run(events, n)
     loads = [c for c, e in enumerate(events) if e.get("load")]
     advances = [c for c, e in enumerate(events) if e.get("advance")]
-    assert len(loads) > 80 and len(advances) > 300, (len(loads), len(advances))
-    window = {k for c in loads + advances for k in range(c + 1, c + 5)}
+    assert len(loads) > 80 and len(advances) > 200, (len(loads), len(advances))
+    # vel_next is vel + d2 from the cycle after the new d2 (two after the load or advance)
+    # until the next change of another kind
+    valid, checked = set(), 0
+    for c0 in sorted(loads + advances):
+        if events[c0].get("zero_vel"):
+            continue
+        k = c0 + 1  # the first cycle whose event may end the window
+        while k < n and not events[k]:
+            if k >= c0 + 3:
+                valid.add(k)
+            k += 1
     for c, t in enumerate(trace):
         assert t[6:8] == t[3:5], f"cycle {c}: (cmd, vel) late {t[6:8]} registered {t[3:5]}"
-        if c not in window:
+        if c in valid:
+            checked += 1
             assert t[8] == t[5], f"cycle {c}: vel_next late {t[8]} registered {t[5]}"
+    assert checked > 1000, checked

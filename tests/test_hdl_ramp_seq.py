@@ -89,3 +89,46 @@ def test_area_first_build_rejects_a_tick_too_short_for_its_ramp():
                         "6", "--out", "/dev/null"], capture_output=True, text=True)
     assert r.returncode == 2 and "tick_log2 must be at least 7" in r.stderr, r
     assert "Traceback" not in r.stderr, r.stderr
+
+
+def test_d2_service_keeps_each_axis_d2():
+    """The d2 service of an idle unit: random loads (d2 = y) and additions (d2 += y) for 4
+    axes, back to back or with gaps (never one axis in two cycles in a row, which the FIFO's
+    hand-outs never do); each sum is on ``svc_sum`` two cycles after its read,
+    with ``svc_valid`` and its axis, and only then."""
+    from amaranth.sim import Simulator
+
+    rng = random.Random(3)
+    dut = SeqRamp()
+    d2 = [0] * 4
+    expect: dict[int, tuple[int, int]] = {}
+    seen = {"sums": 0, "adds": 0}
+
+    async def bench(ctx):
+        last = None  # the axis read in the cycle before
+        for c in range(3000):
+            read = rng.random() < 0.7
+            ctx.set(dut.svc_read, read)
+            a = rng.choice([k for k in range(4) if k != last])
+            last = a if read else None
+            if read:
+                load = rng.random() < 0.3
+                y = rng.randint(-(1 << 38), (1 << 38) - 1) >> rng.randint(0, 30)
+                d2[a] = y if load else d2[a] + y
+                seen["adds"] += not load
+                ctx.set(dut.svc_axis, a)
+                ctx.set(dut.svc_load, load)
+                ctx.set(dut.svc_y, y)
+                expect[c + 2] = (a, d2[a])
+            want = expect.pop(c, None)
+            assert ctx.get(dut.svc_valid) == (want is not None), (c, want)
+            if want is not None:
+                assert (ctx.get(dut.svc_axis_out), ctx.get(dut.svc_sum)) == want, (c, want)
+                seen["sums"] += 1
+            await ctx.tick()
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    sim.run()
+    assert seen["sums"] > 1500 and seen["adds"] > 1000, seen
