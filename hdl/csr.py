@@ -86,16 +86,12 @@ def _group_name(reg: Register) -> str:
 
 
 def _members(regmap: RegisterMap, external_w1c: frozenset[str],
-             ram_only: frozenset[str] = frozenset(),
-             bare: frozenset[str] = frozenset()) -> dict[str, Out]:
+             ram_only: frozenset[str] = frozenset()) -> dict[str, Out]:
     """One port group per register (one per 64-bit pair), one member per field; none for
-    the ``ram_only`` registers, only ``stb`` for the ``bare`` strobe registers."""
+    the ``ram_only`` registers."""
     groups: dict[str, Out] = {}
     for reg in regmap:
         if reg.name in ram_only:
-            continue
-        if reg.name in bare:
-            groups[_group_name(reg)] = Out(wiring.Signature({"stb": Out(1)}))
             continue
         if reg.wide is not None:
             if reg.half == 1:
@@ -173,11 +169,11 @@ class CSRBank(wiring.Component):
     ram_read_ports : int
         Number of ``ram_rd<k>`` ports (default 0). Each port is another copy of the RAM.
     bare_strobes : iterable of str
-        Strobe registers (every field ``WS``) whose written value the bank does not keep: their
-        port group is ``stb`` alone, and the fabric takes the value from the bus, whose
-        initiator must hold ``w_data`` and ``w_mask`` through the cycle after ``w_stb`` (the
-        area-first ``AXI4LiteSlave(full_rate=False)`` does): 32 flip-flops fewer for a
-        32-bit field.
+        Strobe registers (every field ``WS``) whose written value the bank does not keep: a
+        field output is the bus' word (disabled bytes 0) in every cycle, which is the written
+        value in the ``stb`` cycle if the initiator holds ``w_data`` and ``w_mask`` through
+        the cycle after ``w_stb`` (the area-first ``AXI4LiteSlave(full_rate=False)`` does),
+        and means nothing otherwise: 32 flip-flops fewer for a 32-bit field.
     early_ram_writes : bool
         Write the read-back RAM in the write strobe's own cycle (default: a cycle later, from
         registers, with every port transparent to that late write, which Yosys builds from
@@ -299,8 +295,7 @@ class CSRBank(wiring.Component):
         self._offsets = sorted({o for _, o in self._where.values()})
         sel_w = self.address_lines_width if predecoded_writes else 0
         super().__init__({"bus": In(CSRSignature(addr_width, sel_w)),
-                          **_members(regmap, external, self.ram_only, self.bare_strobes),
-                          **ram_rd})
+                          **_members(regmap, external, self.ram_only), **ram_rd})
 
     @staticmethod
     def readback_addr_width(regmap: RegisterMap) -> int:
@@ -664,9 +659,12 @@ class CSRBank(wiring.Component):
         w1c = [f for f in reg.fields if reg.field_access(f) is Access.W1C]
         if ws:
             m.d.sync += group.stb.eq(hit & (self.bus.w_mask != 0))
-            for f in ws if reg.name not in self.bare_strobes else ():
-                m.d.sync += getattr(group, f.name).eq(
-                    Mux(hit, wd[f.offset:f.offset + f.width], 0))
+            for f in ws:
+                if reg.name in self.bare_strobes:  # the held bus word, read with stb
+                    m.d.comb += getattr(group, f.name).eq(wd[f.offset:f.offset + f.width])
+                else:
+                    m.d.sync += getattr(group, f.name).eq(
+                        Mux(hit, wd[f.offset:f.offset + f.width], 0))
         for f in w1c:
             clear = Mux(hit, wd[f.offset:f.offset + f.width], 0)
             m.d.sync += getattr(group, f.name + "_clr").eq(clear)

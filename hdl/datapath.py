@@ -236,12 +236,13 @@ class MotionDatapath(wiring.Component):
     def elaborate(self, platform) -> Module:
         m = Module()
         n = self.axes
-        # area-first: d2 / d3 handed from the FIFO's block RAM after a load instead of
-        # kept in its shadow; vel + d2 from a register (in the adder's own cells), so the
-        # VMAX check's carry chain does not follow the adder's in one cycle
+        # area-first: d2 / d3 handed from the FIFO's block RAM to the ramp's d2 service
+        # instead of kept in its shadow and the interpolators; vel + d2 from a register (in
+        # the adder's own cells), so the VMAX check's carry chain does not follow the adder's
+        # in one cycle
         m.submodules.fifo = fifo = SegmentFifo(n, self.fifo_depth, late_d23=self.area_first)
         ip = [AxisInterpolator(self.tick_log2, registered_next=self.area_first,
-                               late_d23=self.area_first) for _ in range(n)]
+                               external_d2=self.area_first) for _ in range(n)]
         # one pipelined ramp, time-shared by the axes (2**tick_log2 > axes + RAMP_LATENCY);
         # area-first: one sequential ramp, an axis every SEQ_RAMP_LATENCY cycles
         m.submodules.ramp = rp = SeqRamp() if self.area_first else RampPipeline()

@@ -23,7 +23,7 @@ change only at ticks, loads, ramp results and stops, and it advances only at Run
 VMAX check then starts at a flip-flop instead of behind this adder's carry chain, and the
 register sits in the adder's own logic cells.
 
-With ``late_d23`` (the area-first build) there is no ``d2`` or ``d3`` register: the
+With ``external_d2`` (the area-first build) there is no ``d2`` or ``d3`` register: the
 datapath keeps ``d2`` elsewhere (the ramp's d2 service, :class:`hdl.ramp_seq.SeqRamp`) and
 brings each new ``d2`` in a cycle after a load or an advance (``d2_slot`` with ``d2_now``),
 where ``vel_next`` takes ``vel + d2_now`` (it holds otherwise); ``advance`` takes
@@ -61,7 +61,7 @@ class AxisInterpolator(wiring.Component):
         A tick lasts ``2**tick_log2`` clock cycles.
     registered_next : bool
         ``vel_next`` from a register (see the module doc); default: combinational.
-    late_d23 : bool
+    external_d2 : bool
         No ``d2`` / ``d3`` registers (see the module doc; needs ``registered_next``):
         ``d2_slot`` and ``d2_now`` instead of ``d2_in`` / ``d3_in``.
 
@@ -93,16 +93,16 @@ class AxisInterpolator(wiring.Component):
     """
 
     def __init__(self, tick_log2: int, registered_next: bool = False,
-                 late_d23: bool = False) -> None:
+                 external_d2: bool = False) -> None:
         if not isinstance(tick_log2, int) or not 1 <= tick_log2 <= 16:
             raise ValueError(f"tick_log2 must be an integer in 1..16, not {tick_log2!r}")
         self.tick_log2 = tick_log2
         self.registered_next = bool(registered_next)
-        self.late_d23 = bool(late_d23)
-        if self.late_d23 and not self.registered_next:
+        self.external_d2 = bool(external_d2)
+        if self.external_d2 and not self.registered_next:
             self._MustUse__silence = True  # never elaborated: do not warn about it
-            raise ValueError("late_d23 needs registered_next")
-        if self.late_d23:
+            raise ValueError("external_d2 needs registered_next")
+        if self.external_d2:
             d23 = {"d2_slot": In(1), "d2_now": In(signed(D2_ACC.width))}
         else:
             d23 = {"d2_in": In(signed(D2.width)), "d3_in": In(signed(D3.width))}
@@ -127,11 +127,12 @@ class AxisInterpolator(wiring.Component):
         frac = ACC_FRAC + self.tick_log2
         half = 1 << (frac - 1)
         acc = Signal(signed(acc_width(self.tick_log2)), init=half)
-        d2 = Signal(signed(D2_ACC.width))
-        d3 = Signal(signed(D3.width))
+        if not self.external_d2:
+            d2 = Signal(signed(D2_ACC.width))
+            d3 = Signal(signed(D3.width))
 
         m.d.comb += self.cmd.eq(acc[frac:])
-        if self.late_d23:
+        if self.external_d2:
             with m.If(self.d2_slot):
                 m.d.sync += self.vel_next.eq(self.vel + self.d2_now)
             advanced = self.vel_next
@@ -143,14 +144,14 @@ class AxisInterpolator(wiring.Component):
             advanced = self.vel + d2
         with m.If(self.rebase):
             m.d.sync += [acc.eq(Cat(Const(half, frac), self.rebase_pos)), self.vel.eq(0)]
-            if not self.late_d23:
+            if not self.external_d2:
                 m.d.sync += [d2.eq(0), d3.eq(0)]
         with m.Elif(self.load):
             m.d.sync += [
                 acc.eq(self.p0 << (frac - P0.frac)),
                 self.vel.eq(Mux(self.zero_vel, 0, self.d1 << (ACC_FRAC - D1.frac))),
             ]
-            if not self.late_d23:
+            if not self.external_d2:
                 m.d.sync += [d2.eq(self.d2_in << (ACC_FRAC - D2.frac)), d3.eq(self.d3_in)]
         with m.Else():
             m.d.sync += acc.eq(acc + self.vel)
@@ -158,7 +159,7 @@ class AxisInterpolator(wiring.Component):
                 m.d.sync += self.vel.eq(0)
             with m.Elif(self.advance):
                 m.d.sync += self.vel.eq(advanced)
-                if not self.late_d23:
+                if not self.external_d2:
                     m.d.sync += d2.eq(d2 + d3)
             with m.Elif(self.set_vel):
                 m.d.sync += self.vel.eq(self.vel_in)

@@ -209,17 +209,9 @@ class MotionCore(wiring.Component):
         # (CTRL.ABORT acts from the second cycle after its write strobe, not the first): the
         # bank's strobe flip-flop sits far from the step generators it blocks.
         ctrl = bank.ctrl
-        if self.area_first:
-            # SEG_DATA is a bare strobe there: its word, disabled bytes 0, is still on the CSR
-            # bus in the strobe's cycle (the half-rate slave holds it through the cycle after
-            # w_stb), so the bank keeps no copy of it
-            bus = bank.bus
-            seg_word = Cat(*[bus.w_data[8 * k:8 * k + 8] & bus.w_mask[k].replicate(8)
-                             for k in range(4)])
-        else:
-            seg_word = bank.seg_data.word
         m.d.comb += [
-            dp.word_data.eq(seg_word), dp.word_stb.eq(bank.seg_data.stb),
+            # (area-first: SEG_DATA is a bare strobe, its word the bus' in the strobe's cycle)
+            dp.word_data.eq(bank.seg_data.word), dp.word_stb.eq(bank.seg_data.stb),
             dp.start.eq(ctrl.start), dp.stop.eq(ctrl.stop), dp.abort.eq(ctrl.abort),
             dp.kill.eq(ilk.kill), dp.stop_request.eq(ilk.stop_request),
             dp.inhibit_pos.eq(ilk.inhibit_pos), dp.inhibit_neg.eq(ilk.inhibit_neg),

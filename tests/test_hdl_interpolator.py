@@ -1,7 +1,7 @@
 """``hdl.interpolator.AxisInterpolator`` with ``registered_next`` (the area-first build)
 beside the combinational one: the same positions and velocities in every cycle, as long as
 an advance comes at least two cycles after ``vel`` or ``d2`` last changed (the datapath's
-ticks do), and ``vel_next`` one cycle late. With ``late_d23`` as well (no d2 / d3: the new
+ticks do), and ``vel_next`` one cycle late. With ``external_d2`` as well (no d2 / d3: the new
 d2 given two cycles after each load and advance, as the datapath's d2 service gives it): the
 same, with ``vel_next`` outside those cycles."""
 
@@ -21,10 +21,10 @@ INPUTS = ("load", "advance", "set_vel", "rebase", "zero_vel")
 
 def _run(events: list[dict], cycles: int) -> list[tuple]:
     """Drive the variants with ``events[c]`` (inputs of cycle c); return per cycle (cmd, vel,
-    vel_next) of each: combinational, registered, registered with late d2 / d3 (given the
+    vel_next) of each: combinational, registered, registered without d2 / d3 (given the
     new d2 two cycles after each load and advance, unless a rebase comes first)."""
     comb, reg = AxisInterpolator(K), AxisInterpolator(K, registered_next=True)
-    late = AxisInterpolator(K, registered_next=True, late_d23=True)
+    late = AxisInterpolator(K, registered_next=True, external_d2=True)
     m = Module()
     m.submodules.comb, m.submodules.reg, m.submodules.late = comb, reg, late
     trace: list[tuple] = []
@@ -114,7 +114,7 @@ def test_an_advance_right_after_a_change_is_what_the_precondition_excludes():
     assert trace[-1][1] != trace[-1][4], trace[-1]
 
 
-def test_late_d2_d3_match_the_interpolator_that_loads_them_at_once():
+def test_external_d2_matches_the_interpolator_that_keeps_it():
     """As the datapath drives it: no advance or load in the four cycles after a load or an
     advance (its ticks are at least 32 cycles apart), and no advance after a ramp velocity,
     a stop or a rebase before the next load (advances are Run ticks, where only loads and
