@@ -1,14 +1,22 @@
 """Area-first step/dir generator: the cycle rules of :mod:`hdl.stepgen`, written for the
 fewest logic cells rather than the shortest paths (the iCE40 HX8K build, 50 MHz).
 
-Same registered outputs and the same behaviour in every cycle, with one difference at the
-input: the command arrives in its own cycle (``cmd``, which must come from a register: the
-interpolator's accumulator) instead of a cycle ahead (``cmd_next``), so the generator keeps
-no copy of it (32 flip-flops, each a logic cell of its own). Fed ``cmd[c]`` where
-:class:`hdl.stepgen.StepGen` is fed ``cmd[c + 1]``, the two agree in every cycle: the golden
-model :class:`sim.model.stepgen.StepGenModel` and the tests of ``tests/test_hdl_stepgen.py``
-hold for both. In the datapath the area-first generators therefore act on the interpolator's
-command one cycle earlier (``DatapathModel(area_first=True)`` follows).
+Same registered outputs and the same behaviour in every cycle, with two differences:
+
+- the command arrives in its own cycle (``cmd``, which must come from a register: the
+  interpolator's accumulator) instead of a cycle ahead (``cmd_next``), so the generator keeps
+  no copy of it (32 flip-flops, each a logic cell of its own). In the datapath the area-first
+  generators therefore act on the interpolator's command one cycle earlier;
+- ``block`` sets the target to the command, as a drop does (``slip <- cmd - pos``), not to
+  ``pos`` (``slip <- 0``): the target's load then has one source, not two (32 logic cells).
+  In the datapath the two are the same: a block ends only after the rebased command, which
+  is ``pos``, has reached the generator, and ``pos`` cannot change while blocked
+  (:mod:`hdl.datapath`).
+
+Fed ``cmd[c]`` where :class:`hdl.stepgen.StepGen` is fed ``cmd[c + 1]``, the two agree in
+every cycle but after a block that ends with ``cmd != pos``: the golden model
+:class:`sim.model.stepgen.StepGenModel` (``block_to_cmd``) and the tests of
+``tests/test_hdl_stepgen.py`` hold for both. ``DatapathModel(area_first=True)`` follows both.
 
 What :class:`hdl.stepgen.StepGen` adds for 100 MHz on ECP5 is left out: the prepared next-cycle
 compares, the registered target neighbours ``target ± 1`` and ``cmd ± 1`` and the
@@ -18,8 +26,8 @@ registers beside the carry chain, and the decision follows from its sign bit.
 
 Kept from :class:`hdl.stepgen.StepGen`, because they cost nothing in time and save cells:
 
-- ``target = slip + pos`` is the register instead of ``slip`` (block sets it to ``pos``, a drop
-  to ``cmd``, a rise moves it with ``pos``), so the compare is one carry chain; it is kept
+- ``target = slip + pos`` is the register instead of ``slip`` (block and a drop set it to
+  ``cmd``, a rise moves it with ``pos``), so the compare is one carry chain; it is kept
   complemented (``nt = ~target``), so the chain adds ``cmd + nt + 1`` straight from the two
   registers, with no LUT to invert an operand in front of it (the complement costs nothing
   where ``nt`` is written);
@@ -46,7 +54,8 @@ _P = POSITION.width
 
 class AreaStepGen(wiring.Component):
     """:class:`hdl.stepgen.StepGen`'s rules and ports, in fewer cells (see the module doc),
-    with ``cmd`` (this cycle's command, from a register) instead of ``cmd_next``."""
+    with ``cmd`` (this cycle's command, from a register) instead of ``cmd_next`` and a block
+    that sets the target to ``cmd``."""
 
     def __init__(self) -> None:
         super().__init__(stepgen_members("cmd"))
@@ -97,7 +106,7 @@ class AreaStepGen(wiring.Component):
             self.timing_wait.eq(due & Mux(back, wait_n, wait_p)),
         ]
 
-        # the target: block sets it to pos, a drop to cmd, a rise moves it with pos. Written as
+        # the target: block and a drop set it to cmd, a rise moves it with pos. Written as
         # one enable and one data choice, each a single function of the compare's sign bit
         # and values known before it (with the enable on and no block, due is 1, so the
         # inhibit on back's side alone tells a drop from a rise).
@@ -108,8 +117,7 @@ class AreaStepGen(wiring.Component):
             reset_to.eq(self.block | Mux(back, self.inhibit_neg, self.inhibit_pos)),
         ]
         with m.If(upd):
-            m.d.sync += nt.eq(Mux(reset_to, ~Mux(self.block, pos, cmd),
-                                  nt + Mux(self.dir, -1, 1)))
+            m.d.sync += nt.eq(Mux(reset_to, ~cmd, nt + Mux(self.dir, -1, 1)))
 
         with m.If(rise):
             m.d.sync += [self.step.eq(1), t_pulse.eq(self.step_len),

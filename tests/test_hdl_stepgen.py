@@ -12,6 +12,8 @@ Cycle convention: the testbench drives the inputs of cycle ``c``, reads the outp
 timing-first generator takes the command one cycle ahead (``cmd_next``, registered inside): in
 cycle ``c`` the testbench drives ``cmd[c + 1]``; the area-first one takes it in its own cycle
 (``cmd``): the testbench drives ``cmd[c]``. Every sequence starts with the reset command, 0.
+The area-first one's block sets the target to the command (``slip <- cmd - pos``), the
+timing-first one's clears ``slip``: both references take the rule as ``block_to_cmd``.
 """
 
 from __future__ import annotations
@@ -61,9 +63,11 @@ class Inputs:
 
 
 class ReferenceStepGen:
-    """The module docstring's per-cycle rules, written out in plain Python."""
+    """The module docstring's per-cycle rules, written out in plain Python (with
+    ``block_to_cmd``: a block sets ``slip`` as a drop does, :mod:`hdl.stepgen_area`)."""
 
-    def __init__(self) -> None:
+    def __init__(self, block_to_cmd: bool = False) -> None:
+        self.block_to_cmd = block_to_cmd
         self.step = self.dir = self.pos = self.slip = 0
         self.t_high = self.t_space = self.t_hold = self.t_setup = 0
         self.drops = 0  # cycles that dropped a step toward an inhibited side (coverage)
@@ -84,7 +88,7 @@ class ReferenceStepGen:
             return max(t[name], 1)
 
         if block:
-            self.slip = 0
+            self.slip = wrap32(cmd - self.pos) if self.block_to_cmd else 0
         elif drop:
             self.slip = wrap32(cmd - self.pos)
             self.drops += 1
@@ -111,8 +115,7 @@ class ReferenceStepGen:
         return out
 
 
-def run_reference(inp: Inputs, ref: ReferenceStepGen | None = None) -> list[tuple[int, ...]]:
-    ref = ref or ReferenceStepGen()
+def run_reference(inp: Inputs, ref: ReferenceStepGen) -> list[tuple[int, ...]]:
     return [
         ref.cycle(inp.cmd[c], {k: v[c] for k, v in inp.timing.items()},
                   {k: v[c] for k, v in inp.level.items()})
@@ -123,6 +126,11 @@ def run_reference(inp: Inputs, ref: ReferenceStepGen | None = None) -> list[tupl
 def cmd_ahead(impl: type) -> int:
     """How many cycles ahead ``impl`` takes the command: 1 (``cmd_next``) or 0 (``cmd``)."""
     return {StepGen: 1, AreaStepGen: 0}[impl]
+
+
+def block_to_cmd(impl: type) -> bool:
+    """Whether ``impl``'s block sets the target to the command (else to ``pos``)."""
+    return {StepGen: False, AreaStepGen: True}[impl]
 
 
 def run_rtl(inp: Inputs, impl: type = StepGen) -> tuple[list[tuple[int, ...]], int]:
@@ -167,7 +175,7 @@ class _ListTrack:
         return c + 1 if c + 1 < len(self.cmd) else None
 
 
-def run_model(inp: Inputs) -> StepGenModel:
+def run_model(inp: Inputs, to_cmd: bool) -> StepGenModel:
     n = len(inp)
     model = StepGenModel(
         _ListTrack(inp.cmd),
@@ -175,6 +183,7 @@ def run_model(inp: Inputs) -> StepGenModel:
         block=lambda c: bool(inp.level["block"][c]),
         inhibit=lambda side, c: bool(inp.level[f"inhibit_{side}"][c]),
         next_level_change=lambda c: c + 1 if c + 1 < n else None,
+        block_to_cmd=to_cmd,
     )
     model.advance(n)
     return model
@@ -235,7 +244,7 @@ def intervals(trace: list[int]) -> list[tuple[int, int]]:
 
 def check_against_references(inp: Inputs, label: str, impl: type) -> None:
     rtl, rtl_pos = run_rtl(inp, impl)
-    ref = run_reference(inp)
+    ref = run_reference(inp, ReferenceStepGen(block_to_cmd(impl)))
     bad = first_mismatch(rtl, ref)
     assert bad is None, (
         f"{label}: cycle {bad}: RTL (step, dir, pos, timing_wait) = {rtl[bad]}, docstring "
@@ -244,7 +253,7 @@ def check_against_references(inp: Inputs, label: str, impl: type) -> None:
         f"levels={ {k: v[bad] for k, v in inp.level.items()} }; "
         f"previous RTL outputs {rtl[max(bad - 3, 0):bad]}"
     )
-    model = run_model(inp)
+    model = run_model(inp, block_to_cmd(impl))
     n = len(inp)
     # the model also reports the edge the last cycle's tick makes (cycle n), which no trace shows
     model_rises = [c for c in model.rises if c < n]
@@ -266,7 +275,7 @@ def check_against_references(inp: Inputs, label: str, impl: type) -> None:
 @pytest.mark.parametrize("seed", range(8))
 def test_random_sequences_match_docstring_reference_and_model(seed, impl):
     inp = random_inputs(seed, 6000)
-    state = ReferenceStepGen()
+    state = ReferenceStepGen(block_to_cmd(impl))
     ref = run_reference(inp, state)
     # the sequences must exercise what they are meant to: steps both ways, waits, drops
     rises = sum(1 for c in range(1, len(ref)) if ref[c][0] and not ref[c - 1][0])
@@ -369,7 +378,7 @@ def test_generated_verilog_matches_reference(tmp_path, impl):
     got = [tuple(int(x) for x in line.split()) for line in
            (tmp_path / "out.txt").read_text().splitlines()]
     got = [(s, d, wrap32(p), w) for s, d, p, w in got]
-    ref = run_reference(inp)
+    ref = run_reference(inp, ReferenceStepGen(block_to_cmd(impl)))
     assert len(got) == n, f"Icarus wrote {len(got)} cycles, expected {n}"
     bad = first_mismatch(got, ref)
     assert bad is None, (

@@ -82,6 +82,8 @@ class DatapathModel(QuietMixin, ControlMixin):
         # the area-first step generators compare the accumulator's own register (cmd(c)), the
         # timing-first ones a copy of it (cmd(c - 1))
         self.cmd_delay = 0 if area_first else 1
+        # and a block sets their target to the command (the rebased one: pos), not to pos
+        self.block_to_cmd = area_first
         self.T = 1 << tick_log2
         self.W = record_words(axes)
         self.now = 0  # every cycle < now is processed
@@ -211,7 +213,8 @@ class DatapathModel(QuietMixin, ControlMixin):
             return self._block(c) or self._block(c - 1)
 
         track = DelayedCmd(self.tracks[a]) if self.cmd_delay else self.tracks[a]
-        return StepGenModel(track, timing, block, inhibit, next_level_change)
+        return StepGenModel(track, timing, block, inhibit, next_level_change,
+                            block_to_cmd=self.block_to_cmd)
 
     def _p(self, name: str, a: int, c: int) -> int:
         return self.params[(name, a)].at(c)

@@ -221,12 +221,14 @@ class StepGenModel:
 
     The generator follows ``cmd - slip``: a step due toward an inhibited side is dropped and
     counted in ``slip`` [steps] (``slip <- cmd - pos``), ``block`` clears it, as in
-    :mod:`hdl.stepgen`.
+    :mod:`hdl.stepgen`; with ``block_to_cmd`` (:class:`hdl.stepgen_area.AreaStepGen`)
+    ``block`` sets it as a drop does, ``slip <- cmd - pos``.
     """
 
     def __init__(self, track: CmdTrack | DelayedCmd, timing, block, inhibit,
-                 next_level_change) -> None:
+                 next_level_change, block_to_cmd: bool = False) -> None:
         self.track = track
+        self.block_to_cmd = block_to_cmd
         self.timing, self.block, self.inhibit = timing, block, inhibit
         self.next_level_change = next_level_change
         self.c = 0
@@ -272,7 +274,7 @@ class StepGenModel:
             # drop or clear in cycle c (registered: from c + 1 the difference is 0; pos does not
             # change in [c, e) then, so it stays 0 for the rest of the interval)
             if blocked:
-                self.slip = 0
+                self.slip = _wrap32(cmd - self.pos) if self.block_to_cmd else 0
             elif diff != 0 and self.inhibit("pos" if diff > 0 else "neg", c):
                 self.slip = _wrap32(cmd - self.pos)
                 diff = 0
