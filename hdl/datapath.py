@@ -52,7 +52,7 @@ the internal ``VEL_ACC`` scale.
 
 from __future__ import annotations
 
-from amaranth import Cat, Module, Mux, Signal, signed
+from amaranth import Cat, Const, Module, Mux, Signal, signed
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -65,6 +65,7 @@ from sw.formats import (
     D3,
     JERK,
     N_MAX_LOG2,
+    P0,
     POSITION,
     STEP_TIMING,
     VEL_ACC,
@@ -240,9 +241,11 @@ class MotionDatapath(wiring.Component):
         # instead of kept in its shadow and the interpolators; vel + d2 from a register (in
         # the adder's own cells), so the VMAX check's carry chain does not follow the adder's
         # in one cycle
-        m.submodules.fifo = fifo = SegmentFifo(n, self.fifo_depth, late_d23=self.area_first)
+        m.submodules.fifo = fifo = SegmentFifo(n, self.fifo_depth, late_d23=self.area_first,
+                                               rebase_p0=self.area_first)
         ip = [AxisInterpolator(self.tick_log2, registered_next=self.area_first,
-                               external_d2=self.area_first) for _ in range(n)]
+                               external_d2=self.area_first, rebase_p0=self.area_first)
+              for _ in range(n)]
         # one pipelined ramp, time-shared by the axes (2**tick_log2 > axes + RAMP_LATENCY);
         # area-first: one sequential ramp, an axis every SEQ_RAMP_LATENCY cycles
         m.submodules.ramp = rp = SeqRamp() if self.area_first else RampPipeline()
@@ -366,7 +369,8 @@ class MotionDatapath(wiring.Component):
                 *([ip[i].d2_slot.eq(rp.svc_valid & (rp.svc_axis_out == i)),
                    ip[i].d2_now.eq(rp.svc_sum[:D2_ACC.width])] if self.area_first
                   else [ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i])]),
-                ip[i].rebase_pos.eq(sg[i].pos),
+                *([fifo.rebase_to[i].eq(Cat(Const(1 << (P0.frac - 1), P0.frac), sg[i].pos))]
+                  if self.area_first else [ip[i].rebase_pos.eq(sg[i].pos)]),
                 ip[i].vel_in.eq(rp.vel_next),
                 # the timing-first step generator registers the command (its compare of the
                 # next cycle is prepared from cmd_next), so the DDS carry never reaches it in
@@ -583,6 +587,10 @@ class MotionDatapath(wiring.Component):
             fifo.flush.eq(blk | ((state == State.ARMED) & stop_any)
                           | ((state == State.STOP) & stop_done)),
         ]
+        if self.area_first:
+            # the rebase of cycle c + 1 takes p0 (rebase_p0): the shadow holds pos + 1/2 from
+            # c + 1 on (pos does not change after c, where the generators are blocked already)
+            m.d.comb += fifo.rebase.eq(blk)
         with m.If(blk):
             m.d.sync += [state.eq(State.IDLE), seq.eq(0), tzero.eq((1 << n) - 1), t_on.eq(0)]
         with m.Else():

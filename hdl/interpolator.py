@@ -30,6 +30,11 @@ where ``vel_next`` takes ``vel + d2_now`` (it holds otherwise); ``advance`` take
 ``vel_next`` as with ``registered_next``. That cycle comes before the next advance, the only
 use of ``vel_next`` but the VMAX check's (both at the next tick), never in a rebase's.
 
+With ``rebase_p0`` (the area-first build) there is no ``rebase_pos``: a rebase takes ``acc``
+from ``p0`` as a load does, and the datapath puts the rebase position there (``rebase_pos +
+1/2`` as a ``P0`` value, in the FIFO's shadow, :class:`hdl.segment_fifo.SegmentFifo`). So the
+accumulator's load has one source, not two (a logic cell a bit for its 36 high bits).
+
 ``zero_vel`` lets the datapath stop an axis at once and rebase it one cycle later: the wide
 ``acc``/``d2``/``d3`` rebase then hangs off a register instead of the interlocks' ``kill``.
 It wins over ``load`` for the velocity, so the datapath need not take its load decision
@@ -64,6 +69,8 @@ class AxisInterpolator(wiring.Component):
     external_d2 : bool
         No ``d2`` / ``d3`` registers (see the module doc; needs ``registered_next``):
         ``d2_slot`` and ``d2_now`` instead of ``d2_in`` / ``d3_in``.
+    rebase_p0 : bool
+        A rebase takes the position from ``p0`` (see the module doc): no ``rebase_pos``.
 
     Members
     -------
@@ -82,7 +89,8 @@ class AxisInterpolator(wiring.Component):
     zero_vel : In(1)
         Set the velocity to 0 (also with ``load``); the position keeps its value.
     rebase_pos : In(signed(32))
-        Position [steps] to rebase on (the emitted position after an abort).
+        Position [steps] to rebase on (the emitted position after an abort); not with
+        ``rebase_p0``.
     cmd : Out(signed(32))
         Commanded integer position [steps], floor of ``acc``.
     vel : Out(signed(VEL_ACC.width))
@@ -93,12 +101,13 @@ class AxisInterpolator(wiring.Component):
     """
 
     def __init__(self, tick_log2: int, registered_next: bool = False,
-                 external_d2: bool = False) -> None:
+                 external_d2: bool = False, rebase_p0: bool = False) -> None:
         if not isinstance(tick_log2, int) or not 1 <= tick_log2 <= 16:
             raise ValueError(f"tick_log2 must be an integer in 1..16, not {tick_log2!r}")
         self.tick_log2 = tick_log2
         self.registered_next = bool(registered_next)
         self.external_d2 = bool(external_d2)
+        self.rebase_p0 = bool(rebase_p0)
         if self.external_d2 and not self.registered_next:
             self._MustUse__silence = True  # never elaborated: do not warn about it
             raise ValueError("external_d2 needs registered_next")
@@ -116,7 +125,7 @@ class AxisInterpolator(wiring.Component):
             "vel_in": In(signed(VEL_ACC.width)),
             "rebase": In(1),
             "zero_vel": In(1),
-            "rebase_pos": In(signed(POSITION.width)),
+            **({} if self.rebase_p0 else {"rebase_pos": In(signed(POSITION.width))}),
             "cmd": Out(signed(POSITION.width)),
             "vel": Out(signed(VEL_ACC.width)),
             "vel_next": Out(signed(VEL_ACC.width + 1)),
@@ -142,13 +151,18 @@ class AxisInterpolator(wiring.Component):
         else:
             m.d.comb += self.vel_next.eq(self.vel + d2)
             advanced = self.vel + d2
+        loaded = self.p0 << (frac - P0.frac)
         with m.If(self.rebase):
-            m.d.sync += [acc.eq(Cat(Const(half, frac), self.rebase_pos)), self.vel.eq(0)]
+            if self.rebase_p0:  # the datapath puts rebase_pos + 1/2 into p0
+                m.d.sync += acc.eq(loaded)
+            else:
+                m.d.sync += acc.eq(Cat(Const(half, frac), self.rebase_pos))
+            m.d.sync += self.vel.eq(0)
             if not self.external_d2:
                 m.d.sync += [d2.eq(0), d3.eq(0)]
         with m.Elif(self.load):
             m.d.sync += [
-                acc.eq(self.p0 << (frac - P0.frac)),
+                acc.eq(loaded),
                 self.vel.eq(Mux(self.zero_vel, 0, self.d1 << (ACC_FRAC - D1.frac))),
             ]
             if not self.external_d2:

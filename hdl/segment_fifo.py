@@ -31,6 +31,14 @@ record) hands out its ``d3`` words the same way (``d23_d3``; ``d3`` in bits 8..3
 interpolators to add to their ``d2``: so no interpolator keeps ``d3``. A ``flush`` stops a
 hand-out. The interpolators take the words long before their next advance (the next tick),
 the only use of ``d2``; nothing else sees the difference. The timing above is unchanged.
+
+Rebase (``rebase_p0``, the area-first build)
+---------------------------------------------
+``rebase`` in cycle ``c`` (with ``flush``, which empties the shadow) writes ``rebase_to[a]``
+into the shadow's ``p0`` fields, where ``rec_p0`` reads them from ``c + 1`` until the next
+capture: the datapath's kill / abort puts the rebase position there for the interpolators'
+rebase in ``c + 1`` (``AxisInterpolator(rebase_p0=True)``), so their accumulators load from
+one source. It wins over a capture in ``c``.
 """
 
 from __future__ import annotations
@@ -59,6 +67,8 @@ class SegmentFifo(wiring.Component):
     late_d23 : bool
         Hand out ``d2`` / ``d3`` after ``take`` from a block RAM instead of the shadow
         (see the module doc): ``d23_*`` members instead of ``rec_d2`` / ``rec_d3``.
+    rebase_p0 : bool
+        The ``rebase`` and ``rebase_to`` members (module doc).
 
     Members
     -------
@@ -88,6 +98,9 @@ class SegmentFifo(wiring.Component):
     d23_data : Out(32), d23_axis : Out(range(axes)), d23_d2, d23_d3 : Out(1)
         ``late_d23`` only: the taken record's ``d2`` words, one per cycle after the take, and
         its ``d3`` words after an advance (module doc).
+    rebase : In(1), rebase_to : In(signed(P0.width)).array(axes)
+        ``rebase_p0`` only: write ``rebase_to`` into the shadow's ``p0`` fields (only with
+        ``flush``).
     level : Out(range(depth + 1))
         Queued records (memory + shadow).
     empty, full : Out(1)
@@ -96,12 +109,14 @@ class SegmentFifo(wiring.Component):
         Pulse: a record's first word was refused because the FIFO was full.
     """
 
-    def __init__(self, axes: int = 4, depth: int = 256, late_d23: bool = False) -> None:
+    def __init__(self, axes: int = 4, depth: int = 256, late_d23: bool = False,
+                 rebase_p0: bool = False) -> None:
         if not isinstance(depth, int) or depth < 2:
             raise ValueError(f"FIFO depth must be an integer >= 2, not {depth!r}")
         self.axes = axes
         self.depth = depth
         self.late_d23 = bool(late_d23)
+        self.rebase_p0 = bool(rebase_p0)
         self.words = record_words(axes)
         if self.late_d23:
             fields = {"advance": In(1), "d23_data": Out(32),
@@ -109,6 +124,8 @@ class SegmentFifo(wiring.Component):
         else:
             fields = {"rec_d2": Out(signed(D2.width)).array(axes),
                       "rec_d3": Out(signed(D3.width)).array(axes)}
+        if self.rebase_p0:
+            fields.update({"rebase": In(1), "rebase_to": In(signed(P0.width)).array(axes)})
         super().__init__({
             "w_data": In(32),
             "w_stb": In(1),
@@ -229,6 +246,11 @@ class SegmentFifo(wiring.Component):
             if i in kept:
                 with m.If(cap_hot[i]):
                     m.d.sync += shadow[i].eq(rdata_q[:kept[i]])
+        if self.rebase_p0:  # (after the capture: it wins)
+            with m.If(self.rebase):
+                for a in range(self.axes):
+                    w0, w3 = shadow[base + 4 * a], shadow[base + 4 * a + 3]
+                    m.d.sync += [w0.eq(self.rebase_to[a][:32]), w3[4:8].eq(self.rebase_to[a][32:])]
         if self.late_d23:
             self._late_d23(m, base, cap_hot, rdata_q)
         m.d.comb += pop.eq(cap_hot[W - 1])

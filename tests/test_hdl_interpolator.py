@@ -2,8 +2,9 @@
 beside the combinational one: the same positions and velocities in every cycle, as long as
 an advance comes at least two cycles after ``vel`` or ``d2`` last changed (the datapath's
 ticks do), and ``vel_next`` one cycle late. With ``external_d2`` as well (no d2 / d3: the new
-d2 given two cycles after each load and advance, as the datapath's d2 service gives it): the
-same, with ``vel_next`` outside those cycles."""
+d2 given two cycles after each load and advance, as the datapath's d2 service gives it) and
+``rebase_p0`` (a rebase takes ``p0``, given ``rebase_pos + 1/2`` as the datapath's FIFO shadow
+gives it): the same, with ``vel_next`` outside those cycles."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ def _run(events: list[dict], cycles: int) -> list[tuple]:
     vel_next) of each: combinational, registered, registered without d2 / d3 (given the
     new d2 two cycles after each load and advance, unless a rebase comes first)."""
     comb, reg = AxisInterpolator(K), AxisInterpolator(K, registered_next=True)
-    late = AxisInterpolator(K, registered_next=True, external_d2=True)
+    late = AxisInterpolator(K, registered_next=True, external_d2=True, rebase_p0=True)
     m = Module()
     m.submodules.comb, m.submodules.reg, m.submodules.late = comb, reg, late
     trace: list[tuple] = []
@@ -48,8 +49,11 @@ def _run(events: list[dict], cycles: int) -> list[tuple]:
                 for name in INPUTS:
                     ctx.set(getattr(dut, name), ev.get(name, 0))
                 for name in ("p0", "d1", "d2_in", "d3_in", "vel_in", "rebase_pos"):
-                    if name in ev and (dut is not late or name not in ("d2_in", "d3_in")):
+                    if name in ev and (dut is not late or name not in ("d2_in", "d3_in",
+                                                                       "rebase_pos")):
                         ctx.set(getattr(dut, name), ev[name])
+            if ev.get("rebase"):  # rebase_pos + 1/2 step, as a P0 value
+                ctx.set(late.p0, ev["rebase_pos"] << P0.frac | 1 << (P0.frac - 1))
             ctx.set(late.d2_slot, c in slots)
             ctx.set(late.d2_now, slots.get(c, 0x5A_5A5A_5A5A - (1 << 39)))  # garbage outside
             trace.append(tuple(ctx.get(getattr(d, s)) for d in (comb, reg, late)
