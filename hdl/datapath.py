@@ -40,7 +40,9 @@ Cycle rules (the golden model ``sim.model.datapath`` implements exactly these)
   accumulator) of cycle ``c - 1``, through a register; on the area-first build, of ``c``.
 - Jog: each axis ramps toward its target (jog accel, jerk); when every axis ends its step at
   velocity 0 with all targets 0 (and no ``jog_start`` in that cycle) → Idle. ``jog_stop[i]``
-  sets the target to 0.
+  sets the target to 0. A ramp entry takes the target of the cycle before it; on the
+  area-first build that of two cycles before (a jog start or stop of its axis in the cycle
+  right before the entry counts from the next one).
 - ``stop`` / ``stop_request`` in Armed → Idle (flush); in Run or Jog → Stop: every axis ramps
   to 0 at its ``stop_decel`` (trapezoid); when all are 0 → Idle + flush.
 - End of program vs underrun: the ``last`` flag of the record header.
@@ -122,7 +124,12 @@ class MotionDatapath(wiring.Component):
         cycles later (``2**tick_log2`` must exceed ``axes * SEQ_RAMP_LATENCY``); and the step
         generators act on the interpolator's command of the same cycle, not of the cycle
         before (no copy of it), so every step and direction edge that follows a command
-        change comes one cycle earlier.
+        change comes one cycle earlier. The jog targets are kept in block RAM and read in
+        the cycle before each ramp entry, which changes a third rule: a jog start or jog
+        stop of axis ``i`` in the cycle right before axis ``i``'s entry counts from its next
+        entry. And it needs what the core's bus gives: at most one ``jog_start`` bit per
+        cycle, jog starts at least two cycles apart, and no change of an axis' ``jog_vel``
+        in the cycle after its jog start.
 
     Members
     -------
@@ -259,7 +266,9 @@ class MotionDatapath(wiring.Component):
         remaining = Signal(N_MAX_LOG2 + 1)
         rem_one = Signal()  # remaining == 1, kept in step with it (a flag instead of a compare)
         last = Signal()
-        target = [Signal(signed(VEL_ACC.width), name=f"target{i}") for i in range(n)]
+        if not self.area_first:  # (the area-first build keeps them in block RAM)
+            target = [Signal(signed(VEL_ACC.width), name=f"target{i}") for i in range(n)]
+        jog_set = Signal(n)  # area-first: axis i's new target is written this cycle
         t_on = Signal(n)  # target[i] holds the axis' jog target (else it is 0)
         flags = Signal(4)
         set_flags = Signal(4)
@@ -267,6 +276,7 @@ class MotionDatapath(wiring.Component):
         # registered: high in the cycle tick_cnt reads 2**k - 1, decided one cycle ahead
         tick = Signal()
         m.d.sync += tick.eq(tick_cnt == (1 << self.tick_log2) - 2)
+        tick_next = Signal()  # tick of the next cycle (the same compare)
 
         if self.registered_inputs:
             kill, abort, stop_req = Signal(name="kill_q"), Signal(name="abort_q"), Signal(
@@ -449,7 +459,7 @@ class MotionDatapath(wiring.Component):
         m.d.comb += [a_en[i].eq((cur == i) & r_on[i]) for i in range(n)]
         m.d.comb += [t_en[i].eq((cur == i) & t_on[i]) for i in range(n)]
         if self.area_first:
-            m.d.comb += sel_target.eq(and_or([(t_en[i], target[i]) for i in range(n)]))
+            self._target_ram(m, seq, gap, tick_next, t_on, jog_set, sel_target)
             # the S-curve state in block RAM (one word per axis), read every cycle at seq, the
             # next axis to enter: the word is there in the cycle it enters (a landing writes
             # its own axis, which is read again only a tick later)
@@ -531,7 +541,6 @@ class MotionDatapath(wiring.Component):
         # cycle is not: the FIFO's flush wins over take, and the interpolators' zero_vel over
         # load and advance, with the rebase of the cycle after overwriting the rest; the
         # state machine below takes the same decisions for its own registers.
-        tick_next = Signal()
         armed_next, run_next = Signal(), Signal()
         load_armed, load_run, advance_all, load_go = Signal(), Signal(), Signal(), Signal()
         m.d.comb += [
@@ -659,8 +668,11 @@ class MotionDatapath(wiring.Component):
                             with m.If(bad_jog[i]):
                                 m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
                             with m.Else():
-                                m.d.sync += [target[i].eq(self.jog_vel[i] << sh_v),
-                                             t_on[i].eq(1), tzero[i].eq(self.jog_vel[i] == 0)]
+                                if self.area_first:  # (the word: _target_ram)
+                                    m.d.comb += jog_set[i].eq(1)
+                                else:
+                                    m.d.sync += target[i].eq(self.jog_vel[i] << sh_v)
+                                m.d.sync += [t_on[i].eq(1), tzero[i].eq(self.jog_vel[i] == 0)]
                         with m.Elif(self.jog_stop[i]):
                             m.d.sync += [t_on[i].eq(0), tzero[i].eq(1)]
             with m.If(stop_any):
@@ -674,3 +686,43 @@ class MotionDatapath(wiring.Component):
             m.d.sync += r_on.eq(0)
         m.d.sync += flags.eq((flags & ~self.clear_flags) | set_flags)
         return m
+
+    def _target_ram(self, m: Module, seq: Signal, gap: Signal, tick_next: Signal,
+                    t_on: Signal, jog_set: Signal, sel_target: Signal) -> None:
+        """Area-first: the jog targets in block RAM, one word per axis (the raw ``jog_vel``
+        bits), instead of 32 flip-flops each and a 4:1 multiplexer.
+
+        The word of ``seq`` (the next axis to enter) is read, with its ``t_on``, in the cycle
+        before each ramp entry: a tick's (``tick_next``) or the gap's last. A jog start
+        writes its axis' word in its own cycle, or, when that cycle is such a read of the
+        same word (the entry of the cycle after would see an undefined word), one cycle
+        later: the entry then takes the old target and ``t_on``, as it does after any
+        change of its axis in that cycle (the rule of the module doc). That next cycle is
+        no read (entries are ``SEQ_RAMP_LATENCY`` apart), and the preconditions make it no
+        jog start and leave ``jog_vel`` as it was (module doc).
+        """
+        n = self.axes
+        sh_v = ACC_FRAC - VELOCITY.frac
+        m.submodules.targets = mem = bram(VELOCITY.width, max(n, 2), block=True)
+        rd, wr = mem.read_port(), mem.write_port()
+        data = read_data(m, rd, wr, "targets")
+        on_q = Signal(name="target_on_q")
+        reading = Signal(name="target_reading")
+        m.d.comb += [reading.eq(tick_next | ((seq != 0) & (gap == 1))),
+                     rd.addr.eq(seq), rd.en.eq(reading)]
+        with m.If(reading):
+            m.d.sync += on_q.eq((t_on >> seq)[0])
+        m.d.comb += sel_target.eq(Mux(on_q, data.as_signed() << sh_v, 0))
+
+        axis = Signal(range(max(n, 2)), name="target_w_axis")
+        m.d.comb += axis.eq(and_or([(jog_set[i], i) for i in range(1, n)]) if n > 1 else 0)
+        collide = Signal(name="target_w_collide")
+        held, held_axis = Signal(name="target_w_held"), Signal.like(axis, name="target_w_held_axis")
+        m.d.comb += collide.eq(jog_set.any() & reading & (axis == seq))
+        m.d.sync += [held.eq(collide), held_axis.eq(axis)]
+        w_axis = Signal.like(axis, name="target_w_addr")
+        m.d.comb += [
+            w_axis.eq(Mux(held, held_axis, axis)),
+            wr.addr.eq(w_axis), wr.en.eq(held | (jog_set.any() & ~collide)),
+            wr.data.eq(and_or([(w_axis == i, self.jog_vel[i]) for i in range(n)])),
+        ]

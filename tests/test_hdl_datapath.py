@@ -17,6 +17,7 @@ from amaranth import Elaboratable, Module, Mux, Signal
 from amaranth.sim import Simulator
 
 from hdl.datapath import MotionDatapath, State
+from hdl.ramp_seq import SEQ_RAMP_LATENCY
 from sim.model.datapath import DatapathModel
 from sw.formats import D1, D2, D3, JERK, N_MAX, P0, VMAX
 from sw.segments import SegmentRecord, pack
@@ -64,12 +65,37 @@ class RampConfigRegs(Elaboratable):
         return m
 
 
+def one_jog_start_a_cycle(script: dict) -> dict:
+    """``script`` as the area-first datapath's preconditions want it (``hdl.datapath``, as
+    the core's bus gives them): a jog start of several axes becomes one per axis, each two
+    cycles after the one before, later ones moved on alike; no ``jog_vel`` change in the
+    cycle after a jog start of its axis (checked)."""
+    out: dict = {}
+    starts: list[tuple[int, int]] = []  # (cycle, axis) wanted, in order
+    for c in sorted(script):
+        for act in script[c]:
+            if act[:2] == ("strobe", "jog_start"):
+                starts += [(c, a) for a in range(act[2].bit_length()) if act[2] >> a & 1]
+            else:
+                out.setdefault(c, []).append(act)
+    last = -2
+    for c, a in starts:
+        c = max(c, last + 2)
+        out.setdefault(c, []).append(("strobe", "jog_start", 1 << a))
+        assert not any(act[:2] == ("param", "jog_vel") and act[3] == a
+                       for act in script.get(c + 1, [])), f"jog_vel of axis {a} at {c + 1}"
+        last = c
+    return out
+
+
 def run_both(script: dict, n_cycles: int, *, axes=AXES, tick_log2=TICK_LOG2, depth=DEPTH,
              name="case", registered=False, area_first=False):
     """Apply ``script`` {cycle: [actions]} to RTL and model; return both observations. With
     ``registered`` the RTL is built with ``registered_inputs`` and the model sees the
     inputs it registers one cycle later; ``area_first`` builds the area-first blocks (the
-    same model)."""
+    same model), with the script's jog starts one a cycle (``one_jog_start_a_cycle``)."""
+    if area_first:
+        script = one_jog_start_a_cycle(script)
     dut = MotionDatapath(axes, tick_log2, depth, registered_inputs=registered,
                          area_first=area_first)
     top = RampConfigRegs(dut) if area_first else dut
@@ -331,6 +357,35 @@ def test_ramp_config_written_around_each_entry(area_first, offset):
     rtl, model = run_both(script, (ticks + 4) * period, area_first=area_first, tick_log2=k)
     compare(rtl, model)
     assert len(rtl["rises"][1]) > 20, len(rtl["rises"][1])
+
+
+@pytest.mark.parametrize("offset", [-2, -1, 0, 1])
+def test_jog_start_around_each_entry_area_first(offset):
+    """Jog starts with new ``jog_vel`` values two cycles before, in the cycle before, in and
+    after an axis' ramp entry, each tick another axis, on 4 axes: the area-first build reads
+    the target from block RAM in the cycle before the entry, so a start there counts from
+    the axis' next entry (its write waits a cycle); RTL and model agree on every edge."""
+    axes, k = 4, 7
+    period = 1 << k
+    script: dict = {}
+    setup_inputs(script, axes=axes, vmax=VMAX.to_int(8.0))
+    for a in range(axes):
+        script[0] += [("param", "jog_vel", D1.to_int(1.0), a),
+                      ("param", "jog_accel", D2.to_int(0.5), a),
+                      ("param", "jog_jerk", JERK.to_int(0.1) if a % 2 else 0, a)]
+    script.setdefault(3, []).append(("strobe", "jog_start", (1 << axes) - 1))
+    rng = random.Random(40 + offset)
+    ticks = 48
+    for t in range(2, ticks):
+        a = t % axes
+        c = t * period - 1 + SEQ_RAMP_LATENCY * a + offset  # axis a enters tick + 16 a
+        script.setdefault(c - 3, []).append(
+            ("param", "jog_vel", D1.to_int(rng.choice([-6.0, -2.5, 0.0, 1.5, 4.0, 7.0])), a))
+        script.setdefault(c, []).append(("strobe", "jog_start", 1 << a))
+    rtl, model = run_both(script, (ticks + 4) * period, axes=axes, tick_log2=k,
+                          registered=True, area_first=True, name=f"jog_entry{offset}")
+    compare(rtl, model, axes=axes)
+    assert all(len(r) > 50 for r in rtl["rises"]), [len(r) for r in rtl["rises"]]
 
 
 #: Stop moments around a tick (tick cycle = phase T - 1): the ramp feeds axis i in cycle

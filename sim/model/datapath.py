@@ -84,6 +84,8 @@ class DatapathModel(QuietMixin, ControlMixin):
         self.cmd_delay = 0 if area_first else 1
         # and a block sets their target to the command (the rebased one: pos), not to pos
         self.block_to_cmd = area_first
+        # the area-first build reads a ramp entry's jog target in the cycle before it
+        self.target_read_ahead = area_first
         self.T = 1 << tick_log2
         self.W = record_words(axes)
         self.now = 0  # every cycle < now is processed
@@ -112,6 +114,7 @@ class DatapathModel(QuietMixin, ControlMixin):
         self._ramp_pending: list[tuple[int, int, bool, int, int, int]] = []
         self._cursor = 0
         self.target = [0] * axes
+        self._target_before: list[tuple[int, int] | None] = [None] * axes  # (cycle, old)
         self.ra = [0] * axes
         self.rb = [0] * axes
         self.remaining = 0

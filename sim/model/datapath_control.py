@@ -131,7 +131,7 @@ class ControlMixin:
             flush = True
             clear_ramp = True
             new_state = State.IDLE
-            self.target = [0] * n
+            self._set_targets(x, [0] * n)
             self._seq = 0
             self._ramp_pending = []
         else:
@@ -206,11 +206,11 @@ class ControlMixin:
                                 sets.add(3)
                             else:
                                 jv = self._p("jog_vel", a, x)
-                                self.target[a] = jv << (ACC_FRAC - VELOCITY.frac)
+                                self._set_target(x, a, jv << (ACC_FRAC - VELOCITY.frac))
                         elif jog_stop >> a & 1:
-                            self.target[a] = 0
+                            self._set_target(x, a, 0)
             if stop_any:
-                self.target = [0] * n
+                self._set_targets(x, [0] * n)
         if clear_ramp:
             self.ra = [0] * n
             self.rb = [0] * n
@@ -275,7 +275,7 @@ class ControlMixin:
                 res = ramp_tick(vel, 0, self._p("stop_decel", cur, x) << 6, 0,
                                 self.ra[cur], self.rb[cur])
             else:
-                res = ramp_tick(vel, self.target[cur], self._p("jog_accel", cur, x) << 6,
+                res = ramp_tick(vel, self._entry_target(x, cur), self._p("jog_accel", cur, x) << 6,
                                 self._p("jog_jerk", cur, x), self.ra[cur], self.rb[cur])
             self._ramp_pending.append((x + self.ramp_latency, cur, stop, *res))
             self._seq = 0 if cur == self.axes - 1 else cur + 1
@@ -288,6 +288,28 @@ class ControlMixin:
         zero = (True if axis == 0 else self._seq_zero) and v2 == 0
         self._seq_zero = zero
         return stop, axis == self.axes - 1, zero
+
+    def _set_target(self, x: int, a: int, value: int) -> None:
+        """Axis ``a``'s jog target from cycle ``x + 1`` on (the value before is kept for
+        ``_entry_target``)."""
+        if value != self.target[a]:
+            before = self._target_before[a]
+            if before is None or before[0] != x:  # (the first change of cycle x keeps it)
+                self._target_before[a] = (x, self.target[a])
+            self.target[a] = value
+
+    def _set_targets(self, x: int, values: list[int]) -> None:
+        for a, v in enumerate(values):
+            self._set_target(x, a, v)
+
+    def _entry_target(self, x: int, a: int) -> int:
+        """The target axis ``a``'s ramp entry in cycle ``x`` works toward: the current one,
+        but on the area-first build (targets in block RAM, read in the cycle before the
+        entry) not a change made in cycle ``x - 1``."""
+        changed = self._target_before[a]
+        if self.target_read_ahead and changed is not None and changed[0] == x - 1:
+            return changed[1]
+        return self.target[a]
 
     def _acc_after(self, a: int, x: int) -> int:
         """acc in cycle x+1 when cycle x adds the current velocity."""
