@@ -442,7 +442,13 @@ class MotionDatapath(wiring.Component):
             sel_accel = Signal(ACCEL.width)
             sel_decel = Signal(ACCEL.width)
             sel_jerk = Signal(JERK.width)
-        with m.Switch(cur):
+        # the area-first ramp reads vel through its step 8 (SeqRamp.operand_cycles): the axis
+        # in flight's, which only its own landing changes
+        vel_axis = cur
+        if self.area_first:
+            vel_axis = Signal.like(cur, name="ramp_vel_axis")
+            m.d.comb += vel_axis.eq(Mux(ramp_on, cur, rp.out_axis))
+        with m.Switch(vel_axis):
             for i in range(n):
                 with m.Case(i):
                     m.d.comb += rp.vel.eq(ip[i].vel)
@@ -459,19 +465,27 @@ class MotionDatapath(wiring.Component):
         m.d.comb += [a_en[i].eq((cur == i) & r_on[i]) for i in range(n)]
         m.d.comb += [t_en[i].eq((cur == i) & t_on[i]) for i in range(n)]
         if self.area_first:
-            self._target_ram(m, seq, gap, tick_next, t_on, jog_set, sel_target)
-            # the S-curve state in block RAM (one word per axis), read every cycle at seq, the
-            # next axis to enter: the word is there in the cycle it enters (a landing writes
-            # its own axis, which is read again only a tick later)
+            # the cycle before each ramp entry (a tick's, or the gap's last) reads the entering
+            # axis' words: its jog target and S-curve state
+            reading = Signal(name="ramp_reading")
+            m.d.comb += reading.eq(tick_next | ((seq != 0) & (gap == 1)))
+            self._target_ram(m, seq, reading, t_on, jog_set, sel_target)
+            # the S-curve state in block RAM (one word per axis), read at seq, the next axis
+            # to enter, in the cycle before it enters; the word holds until the next read, as
+            # SeqRamp needs brake through its step 5 (a landing writes its own axis, which is
+            # read again only a tick later). Its flag is the entry cycle's, held with it.
             # (a few words: Yosys would build it from flip-flops unless told to use a block)
             # (a landing writes the word of an axis that is not the next to enter, so a read in
             # a write's cycle is never used: collisions are left undefined, see hdl.bram)
             m.submodules.ramp_state = st_mem = bram(2 * RAMP_W, max(n, 2), block=True)
             st_rd, st_wr = st_mem.read_port(), st_mem.write_port()
             st_data = read_data(m, st_rd, st_wr, "ramp_state")
-            st_on = Signal()
+            st_on, st_on_q = Signal(), Signal(name="ramp_state_on_q")
+            m.d.comb += st_on.eq(Mux(ramp_on, and_or([(cur == i, r_on[i]) for i in range(n)]),
+                                     st_on_q))
+            m.d.sync += st_on_q.eq(st_on)
             m.d.comb += [
-                st_rd.addr.eq(seq), st_on.eq(and_or([(cur == i, r_on[i]) for i in range(n)])),
+                st_rd.addr.eq(seq), st_rd.en.eq(reading),
                 rp.a.eq(Mux(st_on, st_data[:RAMP_W], 0)),
                 rp.brake.eq(Mux(st_on, st_data[RAMP_W:], 0)),
                 st_wr.addr.eq(rp.out_axis), st_wr.en.eq(rp.out_valid),
@@ -486,8 +500,9 @@ class MotionDatapath(wiring.Component):
         if self.area_first:
             # the entering axis and mode ask for its STOP_DECEL or JOG_ACCEL and its JOG_JERK
             # (of the entry cycle), which arrive a cycle later, when SeqRamp reads them
-            cfg_stop = Signal()
-            m.d.sync += cfg_stop.eq(ramp_stop)
+            cfg_stop = Signal()  # (held: SeqRamp reads jerk through its step 5)
+            with m.If(ramp_on):
+                m.d.sync += cfg_stop.eq(ramp_stop)
             m.d.comb += [
                 self.ramp_cfg_axis.eq(cur), self.ramp_cfg_stop.eq(ramp_stop),
                 self.ramp_cfg_en.eq(ramp_on),
@@ -687,8 +702,8 @@ class MotionDatapath(wiring.Component):
         m.d.sync += flags.eq((flags & ~self.clear_flags) | set_flags)
         return m
 
-    def _target_ram(self, m: Module, seq: Signal, gap: Signal, tick_next: Signal,
-                    t_on: Signal, jog_set: Signal, sel_target: Signal) -> None:
+    def _target_ram(self, m: Module, seq: Signal, reading: Signal, t_on: Signal,
+                    jog_set: Signal, sel_target: Signal) -> None:
         """Area-first: the jog targets in block RAM, one word per axis (the raw ``jog_vel``
         bits), instead of 32 flip-flops each and a 4:1 multiplexer.
 
@@ -707,9 +722,7 @@ class MotionDatapath(wiring.Component):
         rd, wr = mem.read_port(), mem.write_port()
         data = read_data(m, rd, wr, "targets")
         on_q = Signal(name="target_on_q")
-        reading = Signal(name="target_reading")
-        m.d.comb += [reading.eq(tick_next | ((seq != 0) & (gap == 1))),
-                     rd.addr.eq(seq), rd.en.eq(reading)]
+        m.d.comb += [rd.addr.eq(seq), rd.en.eq(reading)]
         with m.If(reading):
             m.d.sync += on_q.eq((t_on >> seq)[0])
         m.d.comb += sel_target.eq(Mux(on_q, data.as_signed() << sh_v, 0))

@@ -11,13 +11,14 @@ The result is the same integer function (``sim.model.ramp.ramp_tick``, low bits 
 ports), so only the datapath's sequencing differs: axis ``i`` enters in cycle
 ``tick + SEQ_RAMP_LATENCY * i``.
 
-Ports as :class:`hdl.ramp.RampPipeline`'s. Each operand is read once: ``accel`` and
-``jerk`` in the cycle after the entry (the datapath reads them from block RAM), the others in
-the entry cycle. ``brake``, ``vel`` and ``jerk`` are then kept in flip-flops, the rest goes
-straight to a register file or a bypass register. ``vel_next``, ``a_next`` and
-``brake_next`` hold the result only in the cycle with ``out_valid``, the ``next_*`` tags in
-the cycle before it, which is where the datapath reads them; in between they carry
-intermediate values (the ``next_*`` tags describe the axis in flight). ``flush`` in cycle
+Ports as :class:`hdl.ramp.RampPipeline`'s, but an operand port must hold its value for the
+cycles :attr:`SeqRamp.operand_cycles` gives, counted from the entry: ``accel`` in the cycle
+after it, ``jerk`` from then through step 5 (the datapath reads both from block RAM),
+``target`` and ``a`` in the entry cycle, ``brake`` from it through step 5 and ``vel`` through
+step 8, where they are written to a register file (no flip-flop keeps a copy). ``vel_next``,
+``a_next`` and ``brake_next`` hold the result only in the cycle with ``out_valid``, the
+``next_*`` tags in the cycle before it, which is where the datapath reads them; in between
+they carry intermediate values (the ``next_*`` tags describe the axis in flight). ``flush`` in cycle
 ``f`` drops the axis that entered in cycles ``f - SEQ_RAMP_LATENCY + 1 .. f``; a result
 already on the outputs in ``f`` keeps ``out_valid``. ``in_valid`` while an axis is in flight
 is not allowed (the datapath's sequencer never does it).
@@ -37,14 +38,14 @@ step  adder                       writes (x: rf_x, y: rf_y)  also
 ====  ==========================  ========================  ================================
 0     (entry)                     x B <- brake, y M <- a    PX, PY <- target, vel
 1     target - vel (``dv``)       x A <- accel, y J <- jerk neg <- dv < 0; trap <- J == 0;
-                                  (their cycle)             a0 <- A == 0
+                                                            a0 <- A == 0
 2     0 ± dv (``r``)              R
 3     0 ± a (``ms``)              M                         r0 <- r == 0
 4     ms + J (``up``)             U                         mz <- ms == 0; msn <- ms < 0
-5     A - up (trapezoid: A - r)   x J, y B (captured)       le_a; up_nn <- up >= 0
+5     A - up (trapezoid: A - r)   x J <- jerk, y B <- brake le_a; up_nn <- up >= 0
 6     B + M (``bm``)              BM
 7     R - bm                                                hold <- r >= bm
-8     (r - bm) - U                x V (captured)            rise <- r - bm >= up
+8     (r - bm) - U                x V <- vel                rise <- r - bm >= up
 9     M - J                       T                         ms_ge_j
 10    R - J                                                 r_lt_j; m' picked (M, Z, U or T)
                                                             with its zero test
@@ -84,6 +85,8 @@ that do not leave collisions undefined, :mod:`hdl.bram`; the flip-flop version: 
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from amaranth import Module, Mux, Signal, signed
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
@@ -92,7 +95,7 @@ from sw.formats import VEL_ACC
 
 from .bram import bram, read_data
 from .onehot import and_or
-from .ramp import RAMP_JERK_W, RAMP_W, ramp_unit_members
+from .ramp import RAMP_W, ramp_unit_members
 
 __all__ = ["SEQ_RAMP_LATENCY", "SeqRamp"]
 
@@ -112,12 +115,14 @@ _SVC_AXES = 16  # axes the d2 service can serve (in_axis is 4 bits)
 class SeqRamp(wiring.Component):
     """One ramp tick in :data:`SEQ_RAMP_LATENCY` cycles on one adder (see the module doc).
 
-    ``accel`` and ``jerk`` (:attr:`late_operands`) are read in the cycle after ``in_valid``,
-    the other operands with it: the datapath reads those two from a block RAM.
+    Each operand port must hold its value in the cycles :attr:`operand_cycles` names.
     """
 
-    #: The operands read one cycle after the entry (with ``in_valid``: the others).
-    late_operands = ("accel", "jerk")
+    #: The cycles, counted from the entry (the cycle of ``in_valid``), from the first to the
+    #: last in which each operand is read (its port must hold it throughout).
+    operand_cycles: ClassVar[dict[str, tuple[int, int]]] = {
+        "target": (0, 0), "a": (0, 0), "brake": (0, 5), "vel": (0, 8),
+        "accel": (1, 1), "jerk": (1, 5)}
 
     def __init__(self) -> None:
         super().__init__({
@@ -142,11 +147,6 @@ class SeqRamp(wiring.Component):
         trap, a0, r0, up_nn, msn, mz, m0 = (
             Signal(name=n) for n in ("trap", "a0", "r0", "up_nn", "msn", "mz", "m0"))
         mp, ap, bp = (Signal(4, name=n) for n in ("m_ptr", "applied_ptr", "brake_ptr"))
-        # the entry operands read after the entry cycle, captured in it
-        Bc = Signal(RAMP_W, name="brake_in")
-        Jc = Signal(RAMP_JERK_W, name="jerk_in")
-        Vc = Signal(signed(VW), name="vel_in")
-
         # the register files, one per adder operand (each a block RAM: one read, one write
         # port); word Z is never written and reads 0. No step uses a word read in the cycle
         # it is written (the bypass registers serve that step), so collisions are left
@@ -181,10 +181,7 @@ class SeqRamp(wiring.Component):
 
         # entry and sequencing
         with m.If(go):
-            m.d.sync += [
-                Bc.eq(self.brake), Vc.eq(self.vel),
-                stop.eq(self.in_stop), axis.eq(self.in_axis), ph.eq(0b10),
-            ]
+            m.d.sync += [stop.eq(self.in_stop), axis.eq(self.in_axis), ph.eq(0b10)]
         with m.Elif(self.flush):
             m.d.sync += ph.eq(0)
         with m.Else():
@@ -223,7 +220,7 @@ class SeqRamp(wiring.Component):
         snap_zero = snap & ~trap  # an S-curve snap: a' = 0 and brake' = 0
 
         with m.If(ph[1]):  # accel and jerk come a cycle after the entry
-            m.d.sync += [neg.eq(s_neg), Jc.eq(self.jerk),
+            m.d.sync += [neg.eq(s_neg),
                          trap.eq(self.jerk == 0), a0.eq(self.accel == 0)]
         with m.If(ph[3]):
             m.d.sync += r0.eq(px_zero)  # PX = r
@@ -287,11 +284,11 @@ class SeqRamp(wiring.Component):
                               (ph[5], _J), (ph[6], _BM), (ph[8], _V), (ph[9], _T),
                               (ph[11], _BN), (ph[14], _V), (svc_wr, _D2 + svc_a)])),
             xw.data.eq(Mux(go, self.brake,
-                           Mux(ph[1], self.accel, Mux(ph[5], Jc, Mux(ph[8], Vc, S))))),
+                           Mux(ph[1], self.accel, Mux(ph[5], self.jerk, Mux(ph[8], self.vel, S))))),
             yw.en.eq(go | ph[1] | ph[2] | ph[3] | ph[4] | ph[5] | ph[6] | ph[9] | ph[11]),
             yw.addr.eq(and_or([(go, _M), (ph[1], _J), (ph[2], _R), (ph[3], _M), (ph[4], _U),
                               (ph[5], _B), (ph[6], _BM), (ph[9], _T), (ph[11], _BN)])),
-            yw.data.eq(Mux(go, self.a, Mux(ph[1], self.jerk, Mux(ph[5], Bc, S)))),
+            yw.data.eq(Mux(go, self.a, Mux(ph[1], self.jerk, Mux(ph[5], self.brake, S)))),
         ]
 
         m.d.comb += [

@@ -10,6 +10,7 @@ from __future__ import annotations
 import itertools
 import os
 import random
+import sys
 from pathlib import Path
 
 import pytest
@@ -426,14 +427,9 @@ def test_stop_during_jog_at_every_tick_phase_area_first(phase, jog_accel):
     _stop_during_jog(phase, jog_accel, area_first=True)
 
 
-@pytest.mark.parametrize("phase", AREA_MODE_FLIP_PHASES)
-def test_stop_during_scurve_jog_as_the_mode_flips_at_an_entry_area_first(phase):
-    """An S-curve jog of four axes (jog accel 0.5, jerk 0.05, stop decel 0.25) stopped so
-    that the mode flips in the cycle before or in a ramp entry: the entering axis must ask
-    for, and ramp at, the mode of its entry cycle (stop: its stop decel, no jerk), the axes
-    after it likewise. RTL and model agree on every edge; all end idle at rest."""
-    axes, k = 4, 7
-    T = 1 << k
+def scurve_jog_script(axes: int) -> dict:
+    """Every axis jogs to +-3 steps/tick (odd axes +) from cycle 5, S-curve (jog accel 0.5,
+    jerk 0.05), stop decel 0.25."""
     script: dict = {}
     setup_inputs(script, axes=axes)
     for a in range(axes):
@@ -442,12 +438,62 @@ def test_stop_during_scurve_jog_as_the_mode_flips_at_an_entry_area_first(phase):
                       ("param", "jog_jerk", JERK.to_int(0.05), a),
                       ("param", "stop_decel", D2.to_int(0.25), a)]
     script.setdefault(5, []).append(("strobe", "jog_start", (1 << axes) - 1))
+    return script
+
+
+@pytest.mark.parametrize("phase", AREA_MODE_FLIP_PHASES)
+def test_stop_during_scurve_jog_as_the_mode_flips_at_an_entry_area_first(phase):
+    """An S-curve jog of four axes (jog accel 0.5, jerk 0.05, stop decel 0.25) stopped so
+    that the mode flips in the cycle before or in a ramp entry: the entering axis must ask
+    for, and ramp at, the mode of its entry cycle (stop: its stop decel, no jerk), the axes
+    after it likewise. RTL and model agree on every edge; all end idle at rest."""
+    axes, k = 4, 7
+    T = 1 << k
+    script = scurve_jog_script(axes)
     t_stop = 12 * T + phase  # near full speed: the S-curve reaches 0.5 after 10 ticks
     script.setdefault(t_stop, []).append(("level", "stop_request", 1))
     rtl, model = run_both(script, t_stop + 20 * T, axes=axes, tick_log2=k,
                           name=f"scurve_stop{phase}", registered=True, area_first=True)
     compare(rtl, model, axes=axes)
     assert all(len(rtl["rises"][a]) > 10 for a in range(axes)), [len(r) for r in rtl["rises"]]
+    assert rtl["state"] == State.IDLE and not any(rtl["vel"]), (rtl["state"], rtl["vel"])
+
+
+@pytest.mark.parametrize("delay", [-1, 0, 1, 2])
+def test_stop_while_an_scurve_axis_is_in_flight_area_first(delay, monkeypatch):
+    """An S-curve jog of four axes reversed after 5 ticks, then stopped so that the mode
+    flips (through the input register: ``delay + 2`` cycles after the entry) while axis 1's
+    ramp step of tick 8 is in flight, in the cycles between its reads of ``jog_jerk``
+    (:attr:`hdl.ramp_seq.SeqRamp.operand_cycles`). That step applies the jerk itself (its
+    new acceleration is 0 as the reversal's crosses zero), so it needs the jerk of its entry
+    cycle's mode all through: the datapath holds it. RTL and model agree on every edge."""
+    import sim.model.datapath_control as control
+
+    applies_jerk: list[tuple[int, int]] = []  # (entry cycle, axis) of steps applying the jerk
+    ramp_tick = control.ramp_tick
+
+    def spy(vel, target, accel, jerk, a, brake):
+        res = ramp_tick(vel, target, accel, jerk, a, brake)
+        if jerk and res[1] == 0 and abs(target - vel) >= jerk and res[0] != target:
+            applies_jerk.append((sys._getframe(1).f_locals["x"], sys._getframe(1).f_locals["cur"]))
+        return res
+
+    monkeypatch.setattr(control, "ramp_tick", spy)
+    axes, k = 4, 7
+    T = 1 << k
+    entry = 8 * T + SEQ_RAMP_LATENCY - 1  # axis 1's entry in tick 8
+    script = scurve_jog_script(axes)
+    t_rev = 5 + 5 * T
+    for a in range(axes):
+        script.setdefault(t_rev - 1, []).append(
+            ("param", "jog_vel", D1.to_int(-3.0 if a % 2 else 3.0), a))
+    script.setdefault(t_rev, []).append(("strobe", "jog_start", (1 << axes) - 1))
+    script.setdefault(entry + delay, []).append(("level", "stop_request", 1))
+    rtl, model = run_both(script, entry + 20 * T, axes=axes, tick_log2=k,
+                          name=f"scurve_in_flight{delay}", registered=True, area_first=True)
+    assert (entry, 1) in applies_jerk, ("the scenario lost its point: axis 1's step at "
+                                        f"{entry} does not apply the jerk", applies_jerk)
+    compare(rtl, model, axes=axes)
     assert rtl["state"] == State.IDLE and not any(rtl["vel"]), (rtl["state"], rtl["vel"])
 
 

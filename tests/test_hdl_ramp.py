@@ -60,7 +60,8 @@ def run_pipeline(ops: list[Op | None], flush: set[int] = frozenset(), unit: type
     ``latency``, assert ``flush`` in the cycles of ``flush``; return the outputs of every cycle
     up to ``len(ops) + latency``."""
     dut = unit()
-    late = getattr(unit, "late_operands", ())  # read a cycle after the entry
+    # the cycles after its entry in which the unit reads each operand (the pipeline: the entry)
+    spans = getattr(unit, "operand_cycles", {})
     outs: list[dict] = []
 
     async def bench(ctx):
@@ -71,13 +72,14 @@ def run_pipeline(ops: list[Op | None], flush: set[int] = frozenset(), unit: type
                    "jerk": lambda c: (c * 0x777) & JERK_MAX}
         for c in range(len(ops) + latency + 1):
             op = ops[c] if c < len(ops) else None
-            prev = ops[c - 1] if 0 < c <= len(ops) else None
             ctx.set(dut.in_valid, int(op is not None))
             ctx.set(dut.flush, int(c in flush))
-            # garbage on every operand port must not matter outside its cycle (the
+            # garbage on every operand port must not matter outside its cycles (the
             # sequential unit must have taken its operands when they were offered)
             for name, junk in garbage.items():
-                src = prev if name in late else op
+                first, last = spans.get(name, (0, 0))
+                src = next((ops[e] for e in range(c - last, c - first + 1)
+                            if 0 <= e < len(ops) and ops[e] is not None), None)
                 ctx.set(getattr(dut, name), getattr(src, name) if src is not None else junk(c))
             ctx.set(dut.in_stop, op.stop if op is not None else c & 1)
             ctx.set(dut.in_axis, op.axis if op is not None else c & 15)
