@@ -342,6 +342,14 @@ class MotionDatapath(wiring.Component):
         zero_timing = Signal(n)
         targets_zero = Signal()
         if self.area_first:
+            prog_end = Signal()  # the normal program end (forces every velocity to 0)
+            m.d.comb += prog_end.eq((state == State.RUN) & tick & rem_one & ~fifo.rec_valid
+                                    & last)
+            # The interpolators' vel_next takes vel + d2_now in its slot: d2 from the ramp's d2
+            # service, or a ramp result's velocity change (vel_delta), which is wider
+            d2_now = Signal(signed(VEL_ACC.width + 1))
+            m.d.comb += d2_now.eq(Mux(rp.vel_delta, rp.svc_sum[:VEL_ACC.width + 1],
+                                      rp.svc_sum[:D2_ACC.width].as_signed()))
             # One compare per axis for both tick checks: a tick either advances (Run inside a
             # record) or loads (Armed, Run at a record's last tick), known since the tick
             # before (state enters Run and rem_one changes only at ticks), so the operand is
@@ -377,17 +385,21 @@ class MotionDatapath(wiring.Component):
                                   | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
                 ip[i].p0.eq(fifo.rec_p0[i]), ip[i].d1.eq(fifo.rec_d1[i]),
                 *([ip[i].d2_slot.eq(rp.svc_valid & (rp.svc_axis_out == i)),
-                   ip[i].d2_now.eq(rp.svc_sum[:D2_ACC.width])] if self.area_first
+                   ip[i].d2_now.eq(d2_now)] if self.area_first
                   else [ip[i].d2_in.eq(fifo.rec_d2[i]), ip[i].d3_in.eq(fifo.rec_d3[i])]),
                 *([fifo.rebase_to[i].eq(Cat(Const(1 << (P0.frac - 1), P0.frac), sg[i].pos))]
                   if self.area_first else [ip[i].rebase_pos.eq(sg[i].pos)]),
-                ip[i].vel_in.eq(rp.vel_next),
+                # (area-first: a ramp result arrives as a velocity change, through d2_now)
+                *([] if self.area_first else [ip[i].vel_in.eq(rp.vel_next)]),
                 # the timing-first step generator registers the command (its compare of the
                 # next cycle is prepared from cmd_next), so the DDS carry never reaches it in
                 # a cycle; the area-first one compares the accumulator's own register
                 (sg[i].cmd if self.area_first else sg[i].cmd_next).eq(ip[i].cmd),
                 sg[i].block.eq(sg_block),
-                ip[i].rebase.eq(blk_d), ip[i].zero_vel.eq(blk),
+                # (area-first: the program end's velocity 0 through zero_vel, as there is no
+                # vel_in; the same, as nothing loads or advances then)
+                ip[i].rebase.eq(blk_d),
+                ip[i].zero_vel.eq(blk | prog_end if self.area_first else blk),
                 sg[i].step_len.eq(self.step_len[i]), sg[i].step_space.eq(self.step_space[i]),
                 sg[i].dir_setup.eq(self.dir_setup[i]), sg[i].dir_hold.eq(self.dir_hold[i]),
                 sg[i].inhibit_pos.eq(inh_pos[i]), sg[i].inhibit_neg.eq(inh_neg[i]),
@@ -466,26 +478,22 @@ class MotionDatapath(wiring.Component):
         m.d.comb += [t_en[i].eq((cur == i) & t_on[i]) for i in range(n)]
         if self.area_first:
             # the cycle before each ramp entry (a tick's, or the gap's last) reads the entering
-            # axis' words: its jog target and S-curve state
+            # axis' jog target
             reading = Signal(name="ramp_reading")
             m.d.comb += reading.eq(tick_next | ((seq != 0) & (gap == 1)))
             self._target_ram(m, seq, reading, t_on, jog_set, sel_target)
-            # the S-curve state in block RAM (one word per axis), read at seq, the next axis
-            # to enter, in the cycle before it enters; the word holds until the next read, as
-            # SeqRamp needs brake through its step 5 (a landing writes its own axis, which is
-            # read again only a tick later). Its flag is the entry cycle's, held with it.
+            # the S-curve state in block RAM (one word per axis), read every cycle at seq, the
+            # next axis to enter: the word is there in the cycle it enters (a landing writes
+            # its own axis, which is read again only a tick later)
             # (a few words: Yosys would build it from flip-flops unless told to use a block)
             # (a landing writes the word of an axis that is not the next to enter, so a read in
             # a write's cycle is never used: collisions are left undefined, see hdl.bram)
             m.submodules.ramp_state = st_mem = bram(2 * RAMP_W, max(n, 2), block=True)
             st_rd, st_wr = st_mem.read_port(), st_mem.write_port()
             st_data = read_data(m, st_rd, st_wr, "ramp_state")
-            st_on, st_on_q = Signal(), Signal(name="ramp_state_on_q")
-            m.d.comb += st_on.eq(Mux(ramp_on, and_or([(cur == i, r_on[i]) for i in range(n)]),
-                                     st_on_q))
-            m.d.sync += st_on_q.eq(st_on)
+            st_on = Signal()
             m.d.comb += [
-                st_rd.addr.eq(seq), st_rd.en.eq(reading),
+                st_rd.addr.eq(seq), st_on.eq(and_or([(cur == i, r_on[i]) for i in range(n)])),
                 rp.a.eq(Mux(st_on, st_data[:RAMP_W], 0)),
                 rp.brake.eq(Mux(st_on, st_data[RAMP_W:], 0)),
                 st_wr.addr.eq(rp.out_axis), st_wr.en.eq(rp.out_valid),
@@ -694,8 +702,9 @@ class MotionDatapath(wiring.Component):
                 m.d.sync += [t_on.eq(0), tzero.eq((1 << n) - 1)]
 
         # the normal program end forces velocity 0 through vel_in
-        with m.If((state == State.RUN) & tick & rem_one & ~fifo.rec_valid & last):
-            m.d.comb += [ip[i].vel_in.eq(0) for i in range(n)]
+        if not self.area_first:
+            with m.If((state == State.RUN) & tick & rem_one & ~fifo.rec_valid & last):
+                m.d.comb += [ip[i].vel_in.eq(0) for i in range(n)]
 
         with m.If(ramp_clear | blk_d):
             m.d.sync += r_on.eq(0)

@@ -28,7 +28,10 @@ datapath keeps ``d2`` elsewhere (the ramp's d2 service, :class:`hdl.ramp_seq.Seq
 brings each new ``d2`` in a cycle after a load or an advance (``d2_slot`` with ``d2_now``),
 where ``vel_next`` takes ``vel + d2_now`` (it holds otherwise); ``advance`` takes
 ``vel_next`` as with ``registered_next``. That cycle comes before the next advance, the only
-use of ``vel_next`` but the VMAX check's (both at the next tick), never in a rebase's.
+use of ``vel_next`` but the VMAX check's (both at the next tick), never in a rebase's. The
+ramp's results arrive the same way, as a velocity change (the ramp's ``vel_delta``, in the
+cycle before its result), and ``set_vel`` takes ``vel_next`` too: there is no ``vel_in``, so
+the velocity has three sources (0, ``d1``, ``vel_next``), not four (a logic cell a bit).
 
 With ``rebase_p0`` (the area-first build) there is no ``rebase_pos``: a rebase takes ``acc``
 from ``p0`` as a load does, and the datapath puts the rebase position there (``rebase_pos +
@@ -68,7 +71,7 @@ class AxisInterpolator(wiring.Component):
         ``vel_next`` from a register (see the module doc); default: combinational.
     external_d2 : bool
         No ``d2`` / ``d3`` registers (see the module doc; needs ``registered_next``):
-        ``d2_slot`` and ``d2_now`` instead of ``d2_in`` / ``d3_in``.
+        ``d2_slot`` and ``d2_now`` instead of ``d2_in`` / ``d3_in`` and ``vel_in``.
     rebase_p0 : bool
         A rebase takes the position from ``p0`` (see the module doc): no ``rebase_pos``.
 
@@ -81,9 +84,10 @@ class AxisInterpolator(wiring.Component):
     advance : In(1)
         Tick step of the forward differences (only without ``load``).
     set_vel : In(1)
-        Replace the velocity by ``vel_in`` (ramp; only without ``load``/``advance``).
+        Replace the velocity by ``vel_in`` (ramp; only without ``load``/``advance``); with
+        ``external_d2`` by ``vel_next``.
     vel_in : In(signed(VEL_ACC.width))
-        New velocity [steps/tick, ACC_FRAC fraction bits].
+        New velocity [steps/tick, ACC_FRAC fraction bits]; not with ``external_d2``.
     rebase : In(1)
         Set the position to ``rebase_pos`` (+1/2 step) and stop.
     zero_vel : In(1)
@@ -111,8 +115,8 @@ class AxisInterpolator(wiring.Component):
         if self.external_d2 and not self.registered_next:
             self._MustUse__silence = True  # never elaborated: do not warn about it
             raise ValueError("external_d2 needs registered_next")
-        if self.external_d2:
-            d23 = {"d2_slot": In(1), "d2_now": In(signed(D2_ACC.width))}
+        if self.external_d2:  # d2, or a ramp result's velocity change (|v' - v| < 2**46)
+            d23 = {"d2_slot": In(1), "d2_now": In(signed(VEL_ACC.width + 1))}
         else:
             d23 = {"d2_in": In(signed(D2.width)), "d3_in": In(signed(D3.width))}
         super().__init__({
@@ -122,7 +126,7 @@ class AxisInterpolator(wiring.Component):
             **d23,
             "advance": In(1),
             "set_vel": In(1),
-            "vel_in": In(signed(VEL_ACC.width)),
+            **({} if self.external_d2 else {"vel_in": In(signed(VEL_ACC.width))}),
             "rebase": In(1),
             "zero_vel": In(1),
             **({} if self.rebase_p0 else {"rebase_pos": In(signed(POSITION.width))}),
@@ -176,5 +180,5 @@ class AxisInterpolator(wiring.Component):
                 if not self.external_d2:
                     m.d.sync += d2.eq(d2 + d3)
             with m.Elif(self.set_vel):
-                m.d.sync += self.vel.eq(self.vel_in)
+                m.d.sync += self.vel.eq(self.vel_next if self.external_d2 else self.vel_in)
         return m

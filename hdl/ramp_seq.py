@@ -11,17 +11,21 @@ The result is the same integer function (``sim.model.ramp.ramp_tick``, low bits 
 ports), so only the datapath's sequencing differs: axis ``i`` enters in cycle
 ``tick + SEQ_RAMP_LATENCY * i``.
 
-Ports as :class:`hdl.ramp.RampPipeline`'s, but an operand port must hold its value for the
-cycles :attr:`SeqRamp.operand_cycles` gives, counted from the entry: ``accel`` in the cycle
-after it, ``jerk`` from then through step 5 (the datapath reads both from block RAM),
-``target`` and ``a`` in the entry cycle, ``brake`` from it through step 5 and ``vel`` through
-step 8, where they are written to a register file (no flip-flop keeps a copy). ``vel_next``,
-``a_next`` and ``brake_next`` hold the result only in the cycle with ``out_valid``, the
-``next_*`` tags in the cycle before it, which is where the datapath reads them; in between
-they carry intermediate values (the ``next_*`` tags describe the axis in flight). ``flush`` in cycle
-``f`` drops the axis that entered in cycles ``f - SEQ_RAMP_LATENCY + 1 .. f``; a result
-already on the outputs in ``f`` keeps ``out_valid``. ``in_valid`` while an axis is in flight
-is not allowed (the datapath's sequencer never does it).
+Ports as :class:`hdl.ramp.RampPipeline`'s but two. An operand port must hold its value for
+the cycles :attr:`SeqRamp.operand_cycles` gives, counted from the entry: ``accel`` and
+``jerk`` from the cycle after it through step 5 (the datapath reads both from block RAM),
+``target``, ``a`` and ``brake`` in the entry cycle and ``vel`` through step 8, where they are
+written to a register file (no flip-flop keeps a copy). And there is no ``vel_next``: the new
+velocity leaves as its change ``vel' - vel`` on the d2 service's bus (``svc_sum`` with
+``svc_valid``, ``svc_axis_out`` and ``vel_delta``) in the cycle before ``out_valid``, which
+the axis' interpolator adds to its own ``vel`` (so its velocity needs no fourth source);
+``vel_next_zero`` still says whether ``vel'`` is 0. ``a_next`` and ``brake_next`` hold the
+result only in the cycle with ``out_valid``, the ``next_*`` tags in the cycle before it,
+which is where the datapath reads them; in between they carry intermediate values (the
+``next_*`` tags describe the axis in flight). ``flush`` in cycle ``f`` drops the axis that
+entered in cycles ``f - SEQ_RAMP_LATENCY + 1 .. f`` (and its ``vel_delta``); a result already
+on the outputs in ``f`` keeps ``out_valid``. ``in_valid`` while an axis is in flight is not
+allowed (the datapath's sequencer never does it).
 
 The schedule: every step is one add or subtract ``X ± Y``. ``X`` is a word of register file
 ``rf_x`` or the bypass register ``PX``, ``Y`` a word of ``rf_y`` or ``PY``; the words are
@@ -38,11 +42,11 @@ step  adder                       writes (x: rf_x, y: rf_y)  also
 ====  ==========================  ========================  ================================
 0     (entry)                     x B <- brake, y M <- a    PX, PY <- target, vel
 1     target - vel (``dv``)       x A <- accel, y J <- jerk neg <- dv < 0; trap <- J == 0;
-                                                            a0 <- A == 0
+                                                            a0 <- A == 0; t0 <- target == 0
 2     0 ± dv (``r``)              R
 3     0 ± a (``ms``)              M                         r0 <- r == 0
 4     ms + J (``up``)             U                         mz <- ms == 0; msn <- ms < 0
-5     A - up (trapezoid: A - r)   x J <- jerk, y B <- brake le_a; up_nn <- up >= 0
+5     A - up (trapezoid: A - r)   x J <- jerk, y A <- accel le_a; up_nn <- up >= 0
 6     B + M (``bm``)              BM
 7     R - bm                                                hold <- r >= bm
 8     (r - bm) - U                x V <- vel                rise <- r - bm >= up
@@ -52,17 +56,18 @@ step  adder                       writes (x: rf_x, y: rf_y)  also
 11    B - m'                      BN                        brake' picked (B, Z, BM or BN);
                                                             applied picked (A, R, J or m')
 12    applied - R                                           snap
-13    applied + 0                                           (PY = applied for step 14)
-14    V ± (r if snap else         x V                       vz <- the sum's low 46 bits are
-      applied)                                              0
+13    V ± applied                                           vz <- ``vel' == 0``: t0 on a snap,
+                                                            else the sum's low 46 bits are 0
+14    0 ± (r if snap else                                   (the change ``vel' - vel``: PX in
+      applied)                                              step 15, ``vel_delta``)
 15    0 ± m' (0 on an S-curve                               (PX = a')
       snap)
-16    (result)                                              vel_next = rf_x V, brake_next =
-                                                            rf_y brake' (Z on an S-curve
-                                                            snap), a_next = PX
+16    (result)                                              brake_next = rf_x brake' (Z on an
+                                                            S-curve snap), a_next = PX
 ====  ==========================  ========================  ================================
 
-Word ``Z`` is never written: it reads 0 (the files' initial value). The trapezoid
+Word ``Z`` is never written: it reads 0 (the files' initial value). A snap sets ``vel' =
+target`` (``vel ± r``), so ``vel'`` is 0 there iff the target is. The trapezoid
 (``J == 0``) runs the same steps: its ``m'`` is ``ms`` (so ``a' = a``), its ``brake'`` is
 ``brake``, its ``applied`` is ``A`` and its snap is ``A == 0 or r <= A``.
 
@@ -121,12 +126,14 @@ class SeqRamp(wiring.Component):
     #: The cycles, counted from the entry (the cycle of ``in_valid``), from the first to the
     #: last in which each operand is read (its port must hold it throughout).
     operand_cycles: ClassVar[dict[str, tuple[int, int]]] = {
-        "target": (0, 0), "a": (0, 0), "brake": (0, 5), "vel": (0, 8),
-        "accel": (1, 1), "jerk": (1, 5)}
+        "target": (0, 0), "a": (0, 0), "brake": (0, 0), "vel": (0, 8),
+        "accel": (1, 5), "jerk": (1, 5)}
 
     def __init__(self) -> None:
+        members = ramp_unit_members()
+        del members["vel_next"]  # (the velocity change instead: vel_delta)
         super().__init__({
-            **ramp_unit_members(),
+            **members, "vel_delta": Out(1),
             "svc_read": In(1), "svc_load": In(1), "svc_axis": In(4),
             "svc_y": In(signed(_W)),
             "svc_valid": Out(1), "svc_axis_out": Out(4), "svc_sum": Out(signed(_W)),
@@ -144,8 +151,8 @@ class SeqRamp(wiring.Component):
         neg, le_a, hold, rise, ms_ge_j, r_lt_j, snap = (
             Signal(name=n) for n in ("neg", "le_a", "hold", "rise", "ms_ge_j", "r_lt_j",
                                      "snap"))
-        trap, a0, r0, up_nn, msn, mz, m0 = (
-            Signal(name=n) for n in ("trap", "a0", "r0", "up_nn", "msn", "mz", "m0"))
+        trap, a0, r0, up_nn, msn, mz, m0, t0 = (
+            Signal(name=n) for n in ("trap", "a0", "r0", "up_nn", "msn", "mz", "m0", "t0"))
         mp, ap, bp = (Signal(4, name=n) for n in ("m_ptr", "applied_ptr", "brake_ptr"))
         # the register files, one per adder operand (each a block RAM: one read, one write
         # port); word Z is never written and reads 0. No step uses a word read in the cycle
@@ -219,8 +226,8 @@ class SeqRamp(wiring.Component):
             m.d.comb += bp_now.eq(_BM)
         snap_zero = snap & ~trap  # an S-curve snap: a' = 0 and brake' = 0
 
-        with m.If(ph[1]):  # accel and jerk come a cycle after the entry
-            m.d.sync += [neg.eq(s_neg),
+        with m.If(ph[1]):  # accel and jerk come a cycle after the entry; PX = target
+            m.d.sync += [neg.eq(s_neg), t0.eq(px_zero),
                          trap.eq(self.jerk == 0), a0.eq(self.accel == 0)]
         with m.If(ph[3]):
             m.d.sync += r0.eq(px_zero)  # PX = r
@@ -242,8 +249,8 @@ class SeqRamp(wiring.Component):
         # or r <= A. A snap steps by r (v + sign * r = target).
         with m.If(ph[12]):
             m.d.sync += snap.eq(Mux(trap, a0 | le_a, r0 | ~s_neg))
-        with m.If(ph[14]):
-            m.d.sync += vz.eq(S[:VW] == 0)
+        with m.If(ph[13]):  # the new velocity: target on a snap, else this sum
+            m.d.sync += vz.eq(Mux(snap, t0, S[:VW] == 0))
 
         # the operands of step k + 1, chosen in step k: (X word, X bypass, Y word, Y bypass,
         # subtract); the words are read in step k, the bypass registers hold step k's sum
@@ -253,50 +260,56 @@ class SeqRamp(wiring.Component):
         svc_a, svc_a_out = Signal(4, name="svc_write_axis"), Signal(4, name="svc_out_axis")
         m.d.sync += [svc_wr.eq(self.svc_read), svc_a.eq(self.svc_axis),
                      svc_out.eq(svc_wr), svc_a_out.eq(svc_a)]
-        m.d.comb += [self.svc_valid.eq(svc_out), self.svc_axis_out.eq(svc_a_out),
-                     self.svc_sum.eq(PX)]
+        # in step 15 PX holds the velocity change of the axis in flight (vel_delta, the cycle
+        # before its result)
+        last = Signal()
+        m.d.comb += [last.eq(ph[_STEPS] & ~self.flush),
+                     self.svc_valid.eq(svc_out | last),
+                     self.svc_axis_out.eq(Mux(ph[_STEPS], axis, svc_a_out)),
+                     self.vel_delta.eq(last), self.svc_sum.eq(PX)]
         with m.If(go):
             m.d.sync += [xb.eq(1), yb.eq(1), sub.eq(1)]  # target - vel
         with m.Elif(self.svc_read):
             m.d.sync += [xb.eq(0), yb.eq(1), sub.eq(0)]  # d2 word (or Z) + PY
         with m.Else():
             m.d.sync += [xb.eq(ph[3] | ph[7]),
-                         yb.eq(ph[1] | ph[4] & ~trap | ph[6] | ph[13] & ~snap),
+                         yb.eq(ph[1] | ph[4] & ~trap | ph[6]),
                          sub.eq(Mux(ph[1], s_neg,
-                                    Mux(ph[2] | ph[13] | ph[14], neg,
-                                        ~(ph[3] | ph[5] | ph[12]))))]
+                                    Mux(ph[2] | ph[12] | ph[13] | ph[14], neg,
+                                        ~(ph[3] | ph[5]))))]
         m.d.comb += [
             x_addr.eq(and_or([(ph[4], _A), (ph[5] | ph[10], _B), (ph[6] | ph[9], _R),
-                             (ph[8], _M), (ph[11], ap_now), (ph[12], ap),
-                             (ph[13] | ph[15], _V),
+                             (ph[8], _M), (ph[11], ap_now), (ph[12], _V),
+                             (ph[15] & ~snap_zero, bp),
                              (self.svc_read & ~self.svc_load, _D2 + self.svc_axis)])),
             y_addr.eq(and_or([(ph[2] | ph[5], _M), (ph[3] | ph[8] | ph[9], _J),
-                             (ph[4] | ph[11] | ph[13], _R), (ph[7], _U), (ph[10], mp_now),
-                             (ph[14] & ~snap_zero, mp), (ph[15] & ~snap_zero, bp)])),
+                             (ph[4] | ph[11], _R), (ph[7], _U), (ph[10], mp_now),
+                             (ph[12], ap), (ph[13], Mux(snap, _R, ap)),
+                             (ph[14] & ~snap_zero, mp)])),
             xr.addr.eq(x_addr), yr.addr.eq(y_addr),
         ]
 
         # the writes: a step's sum, or an entry operand in a step whose sum is not kept
         m.d.comb += [
             xw.en.eq(go | ph[1] | ph[2] | ph[3] | ph[4] | ph[5] | ph[6] | ph[8] | ph[9]
-                     | ph[11] | ph[14] | svc_wr),
+                     | ph[11] | svc_wr),
             xw.addr.eq(and_or([(go, _B), (ph[1], _A), (ph[2], _R), (ph[3], _M), (ph[4], _U),
                               (ph[5], _J), (ph[6], _BM), (ph[8], _V), (ph[9], _T),
-                              (ph[11], _BN), (ph[14], _V), (svc_wr, _D2 + svc_a)])),
+                              (ph[11], _BN), (svc_wr, _D2 + svc_a)])),
             xw.data.eq(Mux(go, self.brake,
                            Mux(ph[1], self.accel, Mux(ph[5], self.jerk, Mux(ph[8], self.vel, S))))),
             yw.en.eq(go | ph[1] | ph[2] | ph[3] | ph[4] | ph[5] | ph[6] | ph[9] | ph[11]),
             yw.addr.eq(and_or([(go, _M), (ph[1], _J), (ph[2], _R), (ph[3], _M), (ph[4], _U),
-                              (ph[5], _B), (ph[6], _BM), (ph[9], _T), (ph[11], _BN)])),
-            yw.data.eq(Mux(go, self.a, Mux(ph[1], self.jerk, Mux(ph[5], self.brake, S)))),
+                              (ph[5], _A), (ph[6], _BM), (ph[9], _T), (ph[11], _BN)])),
+            yw.data.eq(Mux(go, self.a, Mux(ph[1], self.jerk, Mux(ph[5], self.accel, S)))),
         ]
 
         m.d.comb += [
             self.out_valid.eq(valid), self.out_stop.eq(stop), self.out_axis.eq(axis),
-            self.vel_next.eq(xr_data[:VW]), self.vel_next_zero.eq(vz),
-            self.a_next.eq(PX[:RAMP_W]), self.brake_next.eq(yr_data[:RAMP_W]),
-            self.next_valid.eq(ph[_STEPS] & ~self.flush), self.next_stop.eq(stop),
-            # the velocity is final from step 14 on: its zero flag is a flip-flop already
+            self.vel_next_zero.eq(vz),
+            self.a_next.eq(PX[:RAMP_W]), self.brake_next.eq(xr_data[:RAMP_W]),
+            self.next_valid.eq(last), self.next_stop.eq(stop),
+            # the new velocity's zero flag is known from step 13 on: a flip-flop already
             self.next_axis.eq(axis), self.next_zero.eq(vz),
         ]
         return m

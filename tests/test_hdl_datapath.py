@@ -328,13 +328,14 @@ def test_jog_trapezoid_and_scurve_inhibit(area_first):
     assert len(rtl["rises"][0]) > 20 and len(rtl["rises"][1]) > 20
 
 
-@pytest.mark.parametrize("offset", [-1, 0, 1])
+@pytest.mark.parametrize("offset", [-1, 0, 1, 3, 5])
 @pytest.mark.parametrize("area_first", [False, True], ids=["timing", "area"])
 def test_ramp_config_written_around_each_entry(area_first, offset):
     """``jog_accel``, ``jog_jerk`` and ``stop_decel`` of axis 1 change one cycle before, in
-    and one cycle after each of its ramp entries, through a jog and a stop: the ramp uses the
-    values of its entry cycle (on the area-first build they come from block RAM a cycle
-    later, and must still be those)."""
+    and one, three and five cycles after each of its ramp entries, through a jog and a stop:
+    the ramp uses the values of its entry cycle (on the area-first build they come from
+    block RAM a cycle later and are read again at the ramp's step 5, and must still be
+    those)."""
     k = 6 if area_first else TICK_LOG2
     period = 1 << k
     entry1 = period - 1 + (16 if area_first else 1)  # axis 1 enters tick + 16 (area) or + 1

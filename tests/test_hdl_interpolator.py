@@ -50,12 +50,18 @@ def _run(events: list[dict], cycles: int) -> list[tuple]:
                     ctx.set(getattr(dut, name), ev.get(name, 0))
                 for name in ("p0", "d1", "d2_in", "d3_in", "vel_in", "rebase_pos"):
                     if name in ev and (dut is not late or name not in ("d2_in", "d3_in",
-                                                                       "rebase_pos")):
+                                                                       "vel_in", "rebase_pos")):
                         ctx.set(getattr(dut, name), ev[name])
             if ev.get("rebase"):  # rebase_pos + 1/2 step, as a P0 value
                 ctx.set(late.p0, ev["rebase_pos"] << P0.frac | 1 << (P0.frac - 1))
-            ctx.set(late.d2_slot, c in slots)
-            ctx.set(late.d2_now, slots.get(c, 0x5A_5A5A_5A5A - (1 << 39)))  # garbage outside
+            nxt = events[c + 1] if c + 1 < len(events) else {}
+            if nxt.get("set_vel"):  # the ramp's velocity change, in the cycle before
+                assert c not in slots and not ev, f"cycle {c}: no room for a velocity change"
+                ctx.set(late.d2_slot, 1)
+                ctx.set(late.d2_now, nxt["vel_in"] - ctx.get(late.vel))
+            else:
+                ctx.set(late.d2_slot, c in slots)
+                ctx.set(late.d2_now, slots.get(c, 0x5A_5A5A_5A5A - (1 << 39)))  # garbage
             trace.append(tuple(ctx.get(getattr(d, s)) for d in (comb, reg, late)
                                for s in ("cmd", "vel", "vel_next")))
             await ctx.tick()
@@ -81,7 +87,7 @@ def _random_events(rng: random.Random, cycles: int, gap: int = 2) -> list[dict]:
                       d2_in=rng.randint(D2.min_int, D2.max_int) >> rng.randint(0, 20),
                       d3_in=rng.randint(D3.min_int, D3.max_int) >> rng.randint(0, 16),
                       zero_vel=int(rng.random() < 0.1))
-        elif k < 0.06:
+        elif k < 0.06 and c - last_change >= 4:  # (a quiet cycle before, no d2 slot in it)
             ev.update(set_vel=1, vel_in=rng.randint(VEL_ACC.min_int, VEL_ACC.max_int))
         elif k < 0.07:
             ev.update(rebase=1, rebase_pos=rng.randint(POSITION.min_int, POSITION.max_int))

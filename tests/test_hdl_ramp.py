@@ -85,7 +85,9 @@ def run_pipeline(ops: list[Op | None], flush: set[int] = frozenset(), unit: type
             ctx.set(dut.in_axis, op.axis if op is not None else c & 15)
             out = {name: ctx.get(getattr(dut, name)) for name in
                    ("out_valid", "out_stop", "out_axis", "vel_next", "a_next", "brake_next",
-                    "vel_next_zero", "next_valid", "next_stop", "next_axis", "next_zero")}
+                    "vel_next_zero", "next_valid", "next_stop", "next_axis", "next_zero",
+                    "vel_delta", "svc_valid", "svc_axis_out", "svc_sum")
+                   if hasattr(dut, name)}
             outs.append(out)
             await ctx.tick()
 
@@ -115,12 +117,26 @@ def check(ops: list[Op | None], flush: set[int] = frozenset(), unit: type = Ramp
         assert out["out_valid"] == int(valid), (
             f"cycle {c}: out_valid {out['out_valid']}, expected {int(valid)} "
             f"(op entered in cycle {src}: {op}, flush cycles {sorted(flush)})")
+        if "vel_next" in out:
+            vel_next = out["vel_next"]
+        elif c > 0:
+            # the sequential unit hands out the velocity's change instead, in the cycle before
+            # the result, on its d2 service's bus
+            prev = outs[c - 1]
+            assert prev["vel_delta"] == int(valid), (
+                f"cycle {c - 1}: vel_delta {prev['vel_delta']}, a result in cycle {c}: {valid}")
+            if valid:
+                assert (prev["svc_valid"], prev["svc_axis_out"]) == (1, op.axis), (
+                    f"cycle {c - 1}: svc_valid {prev['svc_valid']}, axis "
+                    f"{prev['svc_axis_out']} for the velocity change of axis {op.axis}")
+            vel_next = op.vel + prev["svc_sum"] if valid else None
+        else:
+            vel_next = None
         # the registered zero flag agrees with the velocity: in every cycle, valid or not, on
         # the pipeline; with every result on the sequential unit (its only use)
         if valid or unit is RampPipeline:
-            assert out["vel_next_zero"] == int(out["vel_next"] == 0), (
-                f"cycle {c}: vel_next_zero {out['vel_next_zero']} with vel_next "
-                f"{out['vel_next']}")
+            assert out["vel_next_zero"] == int(vel_next == 0), (
+                f"cycle {c}: vel_next_zero {out['vel_next_zero']} with vel_next {vel_next}")
         # the next-cycle tags predict the next cycle's result (the datapath registers its
         # stop and zero decisions from them)
         if c > 0:
@@ -130,12 +146,12 @@ def check(ops: list[Op | None], flush: set[int] = frozenset(), unit: type = Ramp
                 f"{out['out_valid']}")
             if valid:
                 assert (prev["next_stop"], prev["next_axis"], prev["next_zero"]) == (
-                    out["out_stop"], out["out_axis"], int(out["vel_next"] == 0)), (
+                    out["out_stop"], out["out_axis"], int(vel_next == 0)), (
                     f"cycle {c - 1}: next tags {prev['next_stop'], prev['next_axis']}, "
                     f"next_zero {prev['next_zero']}; cycle {c}: {out}")
         if not valid:
             continue
-        got = (out["vel_next"], out["a_next"], out["brake_next"])
+        got = (vel_next, out["a_next"], out["brake_next"])
         exp = op.expected()
         assert got == exp, (
             f"cycle {c}, op from cycle {src}: {op}\n  gateware (vel, a, brake) = {got}\n"
