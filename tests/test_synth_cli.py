@@ -21,6 +21,7 @@ def test_missing_verilog_file_is_a_clear_error(tmp_path: Path,
 @pytest.mark.parametrize(("flag", "value", "allowed"), [
     ("--seeds", "0", "1..50"), ("--seeds", "51", "1..50"),
     ("--jobs", "0", "1..64"), ("--jobs", "65", "1..64"),
+    ("--pnr-minutes", "0", "0.1..1440"), ("--pnr-minutes", "2000", "0.1..1440"),
 ])
 def test_count_out_of_range_is_a_clear_error(tmp_path: Path, flag: str, value: str, allowed: str,
                                              capsys: pytest.CaptureFixture[str]) -> None:
