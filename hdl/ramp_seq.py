@@ -83,9 +83,10 @@ and its ``d3`` after each advance, so ``d2 <- d2 + d3``.
 
 Between two flip-flops there is a block RAM's read port (or a bypass register), one LUT
 (the operand select, with the subtract's inversion) and the carry chain, then the register
-file's write select. On the 4-axis iCE40 build this unit costs 724 LUT4 with its d2 service
-(695 without it) and 8 of the 32 block RAMs (909 with the collision logic Yosys adds to files
-that do not leave collisions undefined, :mod:`hdl.bram`; the flip-flop version: 1,668 LUT4).
+file's write select. On the 4-axis iCE40 build this unit costs 715 LUT4 with its d2 service
+(session 11, with copies of its operands: 724, and 695 without the service) and 8 of the 32
+block RAMs (909 with the collision logic Yosys adds to files that do not leave collisions
+undefined, :mod:`hdl.bram`; the flip-flop version: 1,668 LUT4).
 """
 
 from __future__ import annotations
