@@ -177,9 +177,11 @@ class SegmentFifo(wiring.Component):
         cap_en = Signal()  # a word is captured this cycle (cap_hot != 0, as its own flip-flop)
 
         nibbles = []
+        p0_fields = []  # each axis' p0 in the shadow: word 0 and bits 4..7 of word 3
         for a in range(self.axes):
             w0, w1, w2, w3 = shadow[base + 4 * a : base + 4 * a + 4]
-            m.d.comb += [self.rec_p0[a].eq(Cat(w0, w3[4:8])), self.rec_d1[a].eq(w1)]
+            p0_fields.append(Cat(w0, w3[4:8]))
+            m.d.comb += [self.rec_p0[a].eq(p0_fields[a]), self.rec_d1[a].eq(w1)]
             if not self.late_d23:
                 m.d.comb += [self.rec_d2[a].eq(w2), self.rec_d3[a].eq(w3[8:32])]
             nibbles.append(w3[0:4])
@@ -248,9 +250,7 @@ class SegmentFifo(wiring.Component):
                     m.d.sync += shadow[i].eq(rdata_q[:kept[i]])
         if self.rebase_p0:  # (after the capture: it wins)
             with m.If(self.rebase):
-                for a in range(self.axes):
-                    w0, w3 = shadow[base + 4 * a], shadow[base + 4 * a + 3]
-                    m.d.sync += [w0.eq(self.rebase_to[a][:32]), w3[4:8].eq(self.rebase_to[a][32:])]
+                m.d.sync += [p0_fields[a].eq(self.rebase_to[a]) for a in range(self.axes)]
         if self.late_d23:
             self._late_d23(m, base, cap_hot, rdata_q)
         m.d.comb += pop.eq(cap_hot[W - 1])
