@@ -19,17 +19,18 @@ __all__ = ["HARDWARE", "ICE40", "ICE40_1AXIS", "ICE40_2AXIS", "generate", "main"
 HARDWARE = {"clk_hz": 50_000_000, "tick_log2": 10, "axes": 4, "fifo_depth": 256, "area_first": 0}
 """Parameters of the hardware build (the ECP5 figures of ``python -m sim.synth``)."""
 
-ICE40 = {**HARDWARE, "fifo_depth": 64, "area_first": 1}
-"""Parameters of the iCE40 HX8K build: a 64-record segment FIFO (8 of the 32 SB_RAM40_4K
-instead of all 32) and the area-first blocks (same cycle behaviour, fewer logic cells), the
-rest as :data:`HARDWARE`."""
+ICE40 = {**HARDWARE, "fifo_depth": 32, "area_first": 1}
+"""Parameters of the iCE40 HX8K build: a 32-record segment FIFO (4 of the 32 SB_RAM40_4K:
+the other 28 hold the area-first blocks' memories) and the area-first blocks (fewer logic
+cells; the cycle rules they change are in :mod:`hdl.datapath`), the rest as
+:data:`HARDWARE`."""
 
-ICE40_2AXIS = {**ICE40, "axes": 2}
-""":data:`ICE40` with two axes: how much of the core an HX8K holds (the 4-axis build does not
-fit it; ``python -m sim.synth`` reports every axis count)."""
+ICE40_2AXIS = {**ICE40, "axes": 2, "fifo_depth": 64}
+""":data:`ICE40` with two axes and a 64-record FIFO (its records are half as long, so 4
+SB_RAM40_4K as well)."""
 
-ICE40_1AXIS = {**ICE40, "axes": 1}
-""":data:`ICE40` with one axis."""
+ICE40_1AXIS = {**ICE40, "axes": 1, "fifo_depth": 64}
+""":data:`ICE40` with one axis and a 64-record FIFO."""
 
 
 def generate(out: Path, name: str = "motion_core", **params: int) -> Path:

@@ -6,7 +6,7 @@ timing, plus a byte mask and an error flag (which the AXI4-Lite slave turns into
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 
 from amaranth.hdl import Cat, Const, Module, Mux, Signal, Value, signed, unsigned
 from amaranth.lib import wiring
@@ -168,6 +168,12 @@ class CSRBank(wiring.Component):
         ``RW`` register with reset value 0).
     ram_read_ports : int
         Number of ``ram_rd<k>`` ports (default 0). Each port is another copy of the RAM.
+    ram_read_regs : sequence of iterables of str, or None
+        Per port, the ``ram_only`` registers it reads (default: any of them): its ``valid``
+        decodes only their words (another word reads as an unmapped one: ``valid`` 0).
+    raw_ports : iterable of int
+        Ports whose ``data`` is the RAM's output as it is, not cleared where ``valid`` is 0
+        (32 LUTs fewer each, for a reader that takes ``valid`` instead).
     bare_strobes : iterable of str
         Strobe registers (every field ``WS``) whose written value the bank does not keep: a
         field output is the bus' word (disabled bytes 0) in every cycle, which is the written
@@ -213,9 +219,11 @@ class CSRBank(wiring.Component):
         ``addr`` input (a word address, ``offset // 4``) and ``data`` output: in the cycle
         after ``addr``, the value the register at ``addr`` had in that cycle, as its
         flip-flops would (a write takes effect on the cycle after ``w_stb``); 0 for a word
-        that holds no ``ram_only`` register, and in the cycle after a reset. With
-        ``early_ram_writes`` also an ``en`` input: only a cycle with ``en`` reads, and
-        ``data`` holds until the cycle after the next.
+        that holds no ``ram_only`` register, and in the cycle after a reset. ``valid``
+        (with ``data``): the word is a ``ram_only`` register's, written since reset (else
+        ``data`` is 0, or undefined on a ``raw_ports`` port). With ``early_ram_writes``
+        also an ``en`` input: only a cycle with ``en`` reads, and ``data`` and ``valid``
+        hold until the cycle after the next.
 
     A read of ``<pair>_LO`` latches the fabric's high half into a shadow that the next read of
     ``<pair>_HI`` returns (64-bit atomic read). A write of an ``RW`` ``<pair>_LO`` goes to a
@@ -231,6 +239,8 @@ class CSRBank(wiring.Component):
         predecoded_writes: bool = False,
         ram_only: Iterable[str] = (),
         ram_read_ports: int = 0,
+        ram_read_regs: Sequence[Iterable[str]] | None = None,
+        raw_ports: Iterable[int] = (),
         early_ram_writes: bool = False,
         bare_strobes: Iterable[str] = (),
     ) -> None:
@@ -272,6 +282,17 @@ class CSRBank(wiring.Component):
             raise ValueError(f"RAM read ports serve RAM-only registers: name at least one in "
                              f"ram_only, or ask for 0 ports, not {ram_read_ports!r}")
         self.ram_read_ports = ram_read_ports
+        regs_by_port = ([self.ram_only] * ram_read_ports if ram_read_regs is None
+                        else [frozenset(r) for r in ram_read_regs])
+        if len(regs_by_port) != ram_read_ports or any(not r <= self.ram_only
+                                                      for r in regs_by_port):
+            raise ValueError(f"RAM read registers must name, for each of the {ram_read_ports} "
+                             f"ports, RAM-only registers, not {ram_read_regs!r}")
+        self.ram_read_regs = regs_by_port
+        self.raw_ports = frozenset(raw_ports)
+        if not self.raw_ports <= set(range(ram_read_ports)):
+            raise ValueError(f"Raw ports must be port numbers in 0..{ram_read_ports - 1}, "
+                             f"not {sorted(self.raw_ports)!r}")
         self.bare_strobes = frozenset(bare_strobes)
         for name in sorted(self.bare_strobes):
             reg = regmap.by_name(name)
@@ -282,7 +303,7 @@ class CSRBank(wiring.Component):
             raise TypeError(f"Early RAM writes must be a bool, not {early_ram_writes!r}")
         self.early_ram_writes = early_ram_writes
         abits = self.readback_addr_width(regmap) if readback_ram else 1
-        rd_members = {"addr": In(abits), "data": Out(32)}
+        rd_members = {"addr": In(abits), "data": Out(32), "valid": Out(1)}
         if early_ram_writes:
             rd_members["en"] = In(1)
         ram_rd = {f"ram_rd{k}": Out(wiring.Signature(rd_members))
@@ -498,8 +519,8 @@ class CSRBank(wiring.Component):
         # a fabric port reads 0 for a word not written since reset (or no RAM-only register's)
         ons = [Signal(name=f"ram_rd{k}_on") for k in range(self.ram_read_ports)]
         m.d.comb += [on.eq(Cat(*((port.addr == words[n]) & written[n]
-                                 for n in sorted(self.ram_only))).any())
-                     for on, port in zip(ons, ports, strict=True)]
+                                 for n in sorted(regs))).any())
+                     for on, port, regs in zip(ons, ports, self.ram_read_regs, strict=True)]
         write = (bus.w_addr[:abits], bus_data, hit_lane)
         shadow = (shadow_addr, shadow_data, latch)
         if self.early_ram_writes:
@@ -511,7 +532,8 @@ class CSRBank(wiring.Component):
         m.d.comb += bus.r_data.eq(r_word | (rd_bus & ram_valid.replicate(32)))
         for k, (port, on, data) in enumerate(zip(ports, ons, rd_fabric, strict=True)):
             on_q = Signal(name=f"ram_rd{k}_on_q")
-            m.d.comb += port.data.eq(data & on_q.replicate(32))
+            m.d.comb += [port.valid.eq(on_q),
+                         port.data.eq(data if k in self.raw_ports else data & on_q.replicate(32))]
             if self.early_ram_writes:
                 with m.If(port.en):
                     m.d.sync += on_q.eq(on)

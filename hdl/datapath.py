@@ -41,8 +41,13 @@ Cycle rules (the golden model ``sim.model.datapath`` implements exactly these)
 - Jog: each axis ramps toward its target (jog accel, jerk); when every axis ends its step at
   velocity 0 with all targets 0 (and no ``jog_start`` in that cycle) → Idle. ``jog_stop[i]``
   sets the target to 0. A ramp entry takes the target of the cycle before it; on the
-  area-first build that of two cycles before (a jog start or stop of its axis in the cycle
-  right before the entry counts from the next one).
+  area-first build that of two cycles before (a jog start or stop of its axis acting in the
+  cycle right before the entry counts from the next one).
+- Area-first: the jog strobes act two cycles after they arrive (``jog_start`` / ``jog_stop``
+  in ``s`` act as above in ``s + 2``), because the starting axis' ``jog_vel`` is read from
+  the bank's block RAM in ``s`` (``jog_rd_*``, ``jog_word``): the target is that word, the
+  vmax check compares it with ``vmax`` of ``s + 1``. A kill, abort or stop in ``s`` or
+  ``s + 1`` drops them (as one in ``s + 2`` does).
 - ``stop`` / ``stop_request`` in Armed → Idle (flush); in Run or Jog → Stop: every axis ramps
   to 0 at its ``stop_decel`` (trapezoid); when all are 0 → Idle + flush.
 - End of program vs underrun: the ``last`` flag of the record header.
@@ -54,7 +59,7 @@ the internal ``VEL_ACC`` scale.
 
 from __future__ import annotations
 
-from amaranth import Cat, Const, Module, Mux, Signal, signed
+from amaranth import Cat, Const, Module, Mux, Signal, Value, signed
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -126,10 +131,11 @@ class MotionDatapath(wiring.Component):
         before (no copy of it), so every step and direction edge that follows a command
         change comes one cycle earlier. The jog targets are kept in block RAM and read in
         the cycle before each ramp entry, which changes a third rule: a jog start or jog
-        stop of axis ``i`` in the cycle right before axis ``i``'s entry counts from its next
-        entry. And it needs what the core's bus gives: at most one ``jog_start`` bit per
-        cycle, jog starts at least two cycles apart, and no change of an axis' ``jog_vel``
-        in the cycle after its jog start.
+        stop of axis ``i`` acting in the cycle right before axis ``i``'s entry counts from
+        its next entry. ``jog_vel`` is not a port: the starting axis' word comes from the
+        bank's RAM (``jog_rd_*``, ``jog_word``), so the jog strobes act two cycles late (the
+        module doc). And it needs what the core's bus gives: at most one ``jog_start`` bit
+        per cycle and jog starts at least two cycles apart.
 
     Members
     -------
@@ -148,7 +154,14 @@ class MotionDatapath(wiring.Component):
     jog_start, jog_stop : In(axes)
         Per-axis strobes.
     jog_vel : In(signed(32)).array(axes)
-        Jog target velocity, format ``VELOCITY`` [steps/tick].
+        Jog target velocity, format ``VELOCITY`` [steps/tick] (not on the area-first build).
+    jog_rd_axis, jog_rd_en : Out(range(axes)), Out(1)
+        Area-first build only: the axis of this cycle's ``jog_start`` (when there is one),
+        whose ``jog_vel`` the top reads from the bank's block RAM.
+    jog_word, jog_valid : In(signed(32)), In(1)
+        Area-first build only: in the two cycles after a ``jog_rd_en``, that axis'
+        ``jog_vel`` as it was in the ``jog_rd_en`` cycle, and whether it was written since
+        reset (if not, it is taken as 0 and ``jog_word`` means nothing).
     jog_accel, stop_decel : In(32).array(axes)
         Format ``ACCEL`` [steps/tick²], 0 = no limit (not on the area-first build).
     jog_jerk : In(32).array(axes)
@@ -210,12 +223,15 @@ class MotionDatapath(wiring.Component):
                 raise
         assert (1 << tick_log2) > axes + RAMP_LATENCY  # a ramp sequence ends within its tick
         tw = STEP_TIMING.width
-        if self.area_first:  # the ramp's configuration, read from the bank's block RAM
+        if self.area_first:  # the ramp's configuration and JOG_VEL, from the bank's RAM
             ramp_cfg = {"ramp_cfg_axis": Out(range(max(axes, 2))), "ramp_cfg_stop": Out(1),
                         "ramp_cfg_en": Out(1),
-                        "ramp_accel": In(ACCEL.width), "ramp_jerk": In(JERK.width)}
+                        "ramp_accel": In(ACCEL.width), "ramp_jerk": In(JERK.width),
+                        "jog_rd_axis": Out(range(max(axes, 2))), "jog_rd_en": Out(1),
+                        "jog_word": In(signed(VELOCITY.width)), "jog_valid": In(1)}
         else:
-            ramp_cfg = {"jog_accel": In(ACCEL.width).array(axes),
+            ramp_cfg = {"jog_vel": In(signed(VELOCITY.width)).array(axes),
+                        "jog_accel": In(ACCEL.width).array(axes),
                         "jog_jerk": In(JERK.width).array(axes),
                         "stop_decel": In(ACCEL.width).array(axes)}
         super().__init__({
@@ -223,7 +239,6 @@ class MotionDatapath(wiring.Component):
             "start": In(1), "stop": In(1), "abort": In(1), "kill": In(1),
             "stop_request": In(1), "clear_flags": In(4),
             "jog_start": In(axes), "jog_stop": In(axes),
-            "jog_vel": In(signed(VELOCITY.width)).array(axes),
             **ramp_cfg,
             "vmax": In(VMAX.width).array(axes),
             "step_len": In(tw).array(axes), "step_space": In(tw).array(axes),
@@ -339,12 +354,17 @@ class MotionDatapath(wiring.Component):
         bad_jog_now = Signal(n)
         bad_jog = Signal(n)
         m.d.sync += bad_jog.eq(bad_jog_now)
+        if self.area_first:
+            jog_start, jog_stop, jog_word = self._jog_reads(m, blk | stop_any, bad_jog_now)
+            jog_zero = Signal()  # (a JOG_VEL not written since reset is 0)
+            m.d.comb += jog_zero.eq(~self.jog_valid | (jog_word == 0))
+        else:
+            jog_start, jog_stop = self.jog_start, self.jog_stop
         zero_timing = Signal(n)
         targets_zero = Signal()
+        prog_end = Signal()  # the normal program end (forces every velocity to 0)
+        m.d.comb += prog_end.eq((state == State.RUN) & tick & rem_one & ~fifo.rec_valid & last)
         if self.area_first:
-            prog_end = Signal()  # the normal program end (forces every velocity to 0)
-            m.d.comb += prog_end.eq((state == State.RUN) & tick & rem_one & ~fifo.rec_valid
-                                    & last)
             # The interpolators' vel_next takes vel + d2_now in its slot: d2 from the ramp's d2
             # service, or a ramp result's velocity change (vel_delta), which is wider
             d2_now = Signal(signed(VEL_ACC.width + 1))
@@ -379,8 +399,9 @@ class MotionDatapath(wiring.Component):
                     # same scale: compare the raw 32-bit fields
                     bad_load_now[i].eq(beyond(m, fifo.rec_d1[i], vm, 0, f"bad_load{i}")),
                 ]
+            if not self.area_first:  # (area-first: one compare, in _jog_reads)
+                m.d.comb += bad_jog_now[i].eq(beyond(m, self.jog_vel[i], vm, 0, f"bad_jog{i}"))
             m.d.comb += [
-                bad_jog_now[i].eq(beyond(m, self.jog_vel[i], vm, 0, f"bad_jog{i}")),
                 zero_timing[i].eq((self.step_len[i] == 0) | (self.step_space[i] == 0)
                                   | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
                 ip[i].p0.eq(fifo.rec_p0[i]), ip[i].d1.eq(fifo.rec_d1[i]),
@@ -473,15 +494,13 @@ class MotionDatapath(wiring.Component):
         # reach 2 * n flags, not ~570 flip-flops. A cleared value reads 0 here, where the
         # flag joins the axis select, so the operands are the same in every cycle.
         a_en = [Signal(name=f"ramp_a_en{i}") for i in range(n)]
-        t_en = [Signal(name=f"target_en{i}") for i in range(n)]
         m.d.comb += [a_en[i].eq((cur == i) & r_on[i]) for i in range(n)]
-        m.d.comb += [t_en[i].eq((cur == i) & t_on[i]) for i in range(n)]
         if self.area_first:
             # the cycle before each ramp entry (a tick's, or the gap's last) reads the entering
             # axis' jog target
             reading = Signal(name="ramp_reading")
             m.d.comb += reading.eq(tick_next | ((seq != 0) & (gap == 1)))
-            self._target_ram(m, seq, reading, t_on, jog_set, sel_target)
+            self._target_ram(m, seq, reading, t_on, jog_set, jog_word, sel_target)
             # the S-curve state in block RAM (one word per axis), read every cycle at seq, the
             # next axis to enter: the word is there in the cycle it enters (a landing writes
             # its own axis, which is read again only a tick later)
@@ -500,6 +519,8 @@ class MotionDatapath(wiring.Component):
                 st_wr.data.eq(Cat(rp.a_next, rp.brake_next)),
             ]
         else:
+            t_en = [Signal(name=f"target_en{i}") for i in range(n)]
+            m.d.comb += [t_en[i].eq((cur == i) & t_on[i]) for i in range(n)]
             m.d.comb += [
                 rp.a.eq(and_or([(a_en[i], ra[i]) for i in range(n)])),
                 rp.brake.eq(and_or([(a_en[i], rb[i]) for i in range(n)])),
@@ -632,8 +653,8 @@ class MotionDatapath(wiring.Component):
             with m.If(state == State.IDLE):
                 with m.If(self.start & ~stop_any):
                     m.d.sync += state.eq(State.ARMED)
-                with m.Elif(self.jog_start.any() & ~stop_any):
-                    with m.If((self.jog_start & ~bad_jog).any()):
+                with m.Elif(jog_start.any() & ~stop_any):
+                    with m.If((jog_start & ~bad_jog).any()):
                         m.d.sync += state.eq(State.JOG)
                         m.d.comb += ramp_clear.eq(1)
             with m.Elif(state == State.ARMED):
@@ -675,7 +696,7 @@ class MotionDatapath(wiring.Component):
                     enter_stop()
             with m.Elif(state == State.JOG):
                 with m.If(last_axis & ~rp.out_stop & zero_so_far & targets_zero
-                          & ~self.jog_start.any()):
+                          & ~jog_start.any()):
                     m.d.sync += state.eq(State.IDLE)
                 with m.If(stop_any):
                     enter_stop()
@@ -687,23 +708,26 @@ class MotionDatapath(wiring.Component):
             with m.If(((state == State.IDLE) & ~self.start) | (state == State.JOG)):
                 with m.If(~stop_any):
                     for i in range(n):
-                        with m.If(self.jog_start[i]):
+                        with m.If(jog_start[i]):
                             with m.If(bad_jog[i]):
                                 m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
                             with m.Else():
                                 if self.area_first:  # (the word: _target_ram)
                                     m.d.comb += jog_set[i].eq(1)
+                                    m.d.sync += [t_on[i].eq(self.jog_valid),
+                                                 tzero[i].eq(jog_zero)]
                                 else:
-                                    m.d.sync += target[i].eq(self.jog_vel[i] << sh_v)
-                                m.d.sync += [t_on[i].eq(1), tzero[i].eq(self.jog_vel[i] == 0)]
-                        with m.Elif(self.jog_stop[i]):
+                                    m.d.sync += [target[i].eq(self.jog_vel[i] << sh_v),
+                                                 t_on[i].eq(1),
+                                                 tzero[i].eq(self.jog_vel[i] == 0)]
+                        with m.Elif(jog_stop[i]):
                             m.d.sync += [t_on[i].eq(0), tzero[i].eq(1)]
             with m.If(stop_any):
                 m.d.sync += [t_on.eq(0), tzero.eq((1 << n) - 1)]
 
         # the normal program end forces velocity 0 through vel_in
         if not self.area_first:
-            with m.If((state == State.RUN) & tick & rem_one & ~fifo.rec_valid & last):
+            with m.If(prog_end):
                 m.d.comb += [ip[i].vel_in.eq(0) for i in range(n)]
 
         with m.If(ramp_clear | blk_d):
@@ -711,40 +735,65 @@ class MotionDatapath(wiring.Component):
         m.d.sync += flags.eq((flags & ~self.clear_flags) | set_flags)
         return m
 
+    def _jog_reads(self, m: Module, cancel: Value, bad_jog_now: Signal
+                   ) -> tuple[Signal, Signal, Value]:
+        """Area-first: the jog strobes' ``JOG_VEL`` read and their two-cycle delay; returns
+        the strobes as they act (``jog_start``, ``jog_stop``) and the word.
+
+        A ``jog_start`` strobe in cycle ``s`` asks for its axis' ``JOG_VEL`` (``jog_rd_axis``,
+        ``jog_rd_en``), which is on ``jog_word`` in ``s + 1`` and ``s + 2`` (the bank's block
+        RAM holds a read until the next, and starts are at least two cycles apart). In
+        ``s + 1`` one compare checks it against that axis' ``vmax`` (registered, as on the
+        other build); in ``s + 2`` the start acts, with the check and the word. A ``jog_stop``
+        acts two cycles late too, so starts and stops keep their order. A kill, an abort or a
+        stop (``cancel``) in ``s`` or ``s + 1`` drops both, as it would in ``s + 2``.
+        """
+        n = self.axes
+        starts = [Signal(n, name=f"jog_start_d{k}") for k in (1, 2)]
+        stops = [Signal(n, name=f"jog_stop_d{k}") for k in (1, 2)]
+        for src, (d1, d2) in ((self.jog_start, starts), (self.jog_stop, stops)):
+            m.d.sync += [d1.eq(Mux(cancel, 0, src)), d2.eq(Mux(cancel, 0, d1))]
+        axis = Signal.like(self.jog_rd_axis, name="jog_axis")
+        m.d.comb += [
+            self.jog_rd_en.eq(self.jog_start.any()),
+            self.jog_rd_axis.eq(and_or([(self.jog_start[i], i) for i in range(1, n)])
+                                if n > 1 else 0),
+        ]
+        with m.If(self.jog_rd_en):
+            m.d.sync += axis.eq(self.jog_rd_axis)
+        vmax = and_or([(axis == i, self.vmax[i]) for i in range(n)]) if n > 1 else self.vmax[0]
+        bad = beyond(m, self.jog_word, vmax, 0, "bad_jog")
+        m.d.comb += bad_jog_now.eq((bad & self.jog_valid).replicate(n))
+        return starts[1], stops[1], self.jog_word
+
     def _target_ram(self, m: Module, seq: Signal, reading: Signal, t_on: Signal,
-                    jog_set: Signal, sel_target: Signal) -> None:
-        """Area-first: the jog targets in block RAM, one word per axis (the raw ``jog_vel``
+                    jog_set: Signal, jog_word: Value, sel_target: Signal) -> None:
+        """Area-first: the jog targets in block RAM, two words per axis (the raw ``jog_vel``
         bits), instead of 32 flip-flops each and a 4:1 multiplexer.
 
-        The word of ``seq`` (the next axis to enter) is read, with its ``t_on``, in the cycle
-        before each ramp entry: a tick's (``tick_next``) or the gap's last. A jog start
-        writes its axis' word in its own cycle, or, when that cycle is such a read of the
-        same word (the entry of the cycle after would see an undefined word), one cycle
-        later: the entry then takes the old target and ``t_on``, as it does after any
-        change of its axis in that cycle (the rule of the module doc). That next cycle is
-        no read (entries are ``SEQ_RAMP_LATENCY`` apart), and the preconditions make it no
-        jog start and leave ``jog_vel`` as it was (module doc).
+        The word of ``seq`` (the next axis to enter) that its pointer bit names is read, with
+        its ``t_on``, in the cycle before each ramp entry: a tick's (``tick_next``) or the
+        gap's last. A jog start writes ``jog_word`` into its axis' other word and flips the
+        pointer a cycle later: a read in the start's own cycle still takes the old word (an
+        entry in the cycle after counts from the old target, the rule of the module doc),
+        and never meets the write.
         """
         n = self.axes
         sh_v = ACC_FRAC - VELOCITY.frac
-        m.submodules.targets = mem = bram(VELOCITY.width, max(n, 2), block=True)
+        m.submodules.targets = mem = bram(VELOCITY.width, 2 * max(n, 2), block=True)
         rd, wr = mem.read_port(), mem.write_port()
         data = read_data(m, rd, wr, "targets")
         on_q = Signal(name="target_on_q")
-        m.d.comb += [rd.addr.eq(seq), rd.en.eq(reading)]
+        ptr = Signal(n, name="target_ptr")  # the word in use per axis
+        m.d.comb += [rd.addr.eq(Cat((ptr >> seq)[0], seq)), rd.en.eq(reading)]
         with m.If(reading):
             m.d.sync += on_q.eq((t_on >> seq)[0])
         m.d.comb += sel_target.eq(Mux(on_q, data.as_signed() << sh_v, 0))
 
         axis = Signal(range(max(n, 2)), name="target_w_axis")
         m.d.comb += axis.eq(and_or([(jog_set[i], i) for i in range(1, n)]) if n > 1 else 0)
-        collide = Signal(name="target_w_collide")
-        held, held_axis = Signal(name="target_w_held"), Signal.like(axis, name="target_w_held_axis")
-        m.d.comb += collide.eq(jog_set.any() & reading & (axis == seq))
-        m.d.sync += [held.eq(collide), held_axis.eq(axis)]
-        w_axis = Signal.like(axis, name="target_w_addr")
+        m.d.sync += ptr.eq(ptr ^ jog_set)
         m.d.comb += [
-            w_axis.eq(Mux(held, held_axis, axis)),
-            wr.addr.eq(w_axis), wr.en.eq(held | (jog_set.any() & ~collide)),
-            wr.data.eq(and_or([(w_axis == i, self.jog_vel[i]) for i in range(n)])),
+            wr.addr.eq(Cat(~(ptr >> axis)[0], axis)), wr.en.eq(jog_set.any()),
+            wr.data.eq(jog_word),
         ]

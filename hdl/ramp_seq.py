@@ -194,7 +194,9 @@ class SeqRamp(wiring.Component):
             m.d.sync += ph.eq(0)
         with m.Else():
             m.d.sync += ph.eq(ph << 1)  # past step 15: 0
-        m.d.sync += valid.eq(ph[_STEPS] & ~self.flush)
+        last = Signal()  # step 15 of an axis that is not flushed: its result lands next
+        m.d.comb += last.eq(ph[_STEPS] & ~self.flush)
+        m.d.sync += valid.eq(last)
 
         # m' (step 10), its zero test, brake' (11) and applied (11): register-file words
         # chosen from the flags (no value is copied)
@@ -263,9 +265,7 @@ class SeqRamp(wiring.Component):
                      svc_out.eq(svc_wr), svc_a_out.eq(svc_a)]
         # in step 15 PX holds the velocity change of the axis in flight (vel_delta, the cycle
         # before its result)
-        last = Signal()
-        m.d.comb += [last.eq(ph[_STEPS] & ~self.flush),
-                     self.svc_valid.eq(svc_out | last),
+        m.d.comb += [self.svc_valid.eq(svc_out | last),
                      self.svc_axis_out.eq(Mux(ph[_STEPS], axis, svc_a_out)),
                      self.vel_delta.eq(last), self.svc_sum.eq(PX)]
         with m.If(go):

@@ -26,6 +26,8 @@ __all__ = ["AXI_ADDR_WIDTH", "MotionCore"]
 
 #: The registers the area-first ramp reads from the bank's block RAM.
 _RAMP_REGS = ("JOG_ACCEL", "JOG_JERK", "STOP_DECEL")
+# area-first: what each of the bank's fabric ports reads (the ramp's two, the jog starts')
+_PORT_REGS = (("JOG_ACCEL", "STOP_DECEL"), ("JOG_JERK",), ("JOG_VEL",))
 
 AXI_ADDR_WIDTH = 12
 """Byte-address bits of the AXI4-Lite slave (a 4 KiB window)."""
@@ -118,12 +120,17 @@ class MotionCore(wiring.Component):
         # area-first: the ramp's registers live in the bank's read-back RAM only, read by
         # the datapath through two more copies of it (no flip-flops, no 4:1 multiplexers);
         # that RAM is written in the bus write's own cycle (no bypass logic around its ports)
-        ram_only = [f"AXIS{i}_{r}" for i in range(n) for r in _RAMP_REGS] if self.area_first \
-            else []
+        ram_only = [f"AXIS{i}_{r}" for i in range(n) for r in (*_RAMP_REGS, "JOG_VEL")] \
+            if self.area_first else []
         m.submodules.bank = bank = CSRBank(self.regmap, AXI_ADDR_WIDTH - 2,
                                            external_w1c=["FAULT", "MATERIAL_EVENT"],
                                            predecoded_writes=True, ram_only=ram_only,
-                                           ram_read_ports=2 if self.area_first else 0,
+                                           ram_read_ports=3 if self.area_first else 0,
+                                           ram_read_regs=[
+                                               [f"AXIS{i}_{r}" for i in range(n) for r in regs]
+                                               for regs in _PORT_REGS] if self.area_first
+                                           else None,
+                                           raw_ports=[2] if self.area_first else (),
                                            early_ram_writes=bool(self.area_first),
                                            bare_strobes=["SEG_DATA"] if self.area_first
                                            else [])
@@ -252,10 +259,10 @@ class MotionCore(wiring.Component):
                 dp.step_space[i].eq(a("STEP_SPACE").cycles),
                 dp.dir_setup[i].eq(a("DIR_SETUP").cycles),
                 dp.dir_hold[i].eq(a("DIR_HOLD").cycles),
-                dp.jog_vel[i].eq(a("JOG_VEL").value),
             ]
             if not self.area_first:  # (area-first: read from the bank's RAM, below)
                 m.d.comb += [
+                    dp.jog_vel[i].eq(a("JOG_VEL").value),
                     dp.jog_accel[i].eq(a("JOG_ACCEL").value),
                     dp.jog_jerk[i].eq(a("JOG_JERK").value),
                     dp.stop_decel[i].eq(a("STOP_DECEL").value),
@@ -288,8 +295,17 @@ class MotionCore(wiring.Component):
                                                      word(i, "JOG_ACCEL"))),
                             bank.ram_rd1.addr.eq(word(i, "JOG_JERK")),
                         ]
+            with m.Switch(dp.jog_rd_axis):
+                for i in range(n):
+                    with m.Case(i):
+                        m.d.comb += bank.ram_rd2.addr.eq(word(i, "JOG_VEL"))
             # read in entry cycles only (16 cycles apart), as early_ram_writes needs, with bus
             # writes at least two cycles apart (the half-rate slave above)
             m.d.comb += [dp.ramp_accel.eq(bank.ram_rd0.data), dp.ramp_jerk.eq(bank.ram_rd1.data),
                          bank.ram_rd0.en.eq(dp.ramp_cfg_en), bank.ram_rd1.en.eq(dp.ramp_cfg_en)]
+            # a jog start's JOG_VEL, read in the strobe's cycle: the cycle after an AXIS_CTRL
+            # write, which writes no RAM word, and before the next bus write, so the read
+            # never meets a write (held or not)
+            m.d.comb += [dp.jog_word.eq(bank.ram_rd2.data), dp.jog_valid.eq(bank.ram_rd2.valid),
+                         bank.ram_rd2.en.eq(dp.jog_rd_en)]
         return m

@@ -507,8 +507,13 @@ def test_address_lines_encode_like_the_hardware_decoder() -> None:
     assert all(bin(sw).count("1") == 2 for word, (_, sw) in enumerate(seen) if word in mapped)
 
 
-#: The registers the area-first core keeps in the read-back RAM only.
+#: The ramp registers, in the read-back RAM only.
 RAM_ONLY = [f"AXIS{i}_{n}" for i in range(4) for n in ("JOG_ACCEL", "JOG_JERK", "STOP_DECEL")]
+#: What the area-first core keeps in RAM only, and what each of its three fabric ports reads
+#: (the ramp's two, the jog starts' raw one: hdl.top).
+PORT_REGS = [[f"AXIS{i}_{n}" for i in range(4) for n in regs]
+             for regs in (("JOG_ACCEL", "STOP_DECEL"), ("JOG_JERK",), ("JOG_VEL",))]
+RAM_ONLY_ICE40 = [n for regs in PORT_REGS for n in regs]
 
 
 def test_ram_only_registers_read_by_the_fabric_as_flip_flops_would_hold_them() -> None:
@@ -548,21 +553,26 @@ def test_ram_only_registers_read_by_the_fabric_as_flip_flops_would_hold_them() -
 
 
 def test_early_ram_writes_read_as_flip_flops_would_hold_them() -> None:
-    """The read-back RAM written in the strobe's own cycle (``early_ram_writes``, the iCE40
-    build's), with undefined collisions, beside the flip-flop bank under the same random
-    traffic and resets, within the mode's rules (never both strobes, bus writes and enabled
-    fabric reads each at least two cycles apart): every common port matches in every cycle,
-    and each enabled fabric read returns, a cycle later, the register's value of its cycle,
-    held until the next. Every collided read is poisoned (conftest), so one that reached a
-    port would show."""
-    a = CSRBank(external_w1c=["FAULT"], ram_only=RAM_ONLY, ram_read_ports=2,
-                early_ram_writes=True)
+    """The read-back RAM written in the strobe's own cycle (``early_ram_writes``) with the
+    iCE40 build's three fabric ports (each decoding only its own registers, the third raw),
+    with undefined collisions, beside the flip-flop bank under the same random traffic and
+    resets, within the mode's rules (never both strobes, bus writes and enabled fabric reads
+    each at least two cycles apart): every common port matches in every cycle, and each
+    enabled fabric read returns, a cycle later, the register's value of its cycle, held until
+    the next, with ``valid`` only for the port's own words; the raw port's data equals it
+    where ``valid`` is 1, and ``valid`` is 0 only where the value is 0. Every collided read
+    is poisoned (conftest), so one that reached a port would show."""
+    a = CSRBank(external_w1c=["FAULT"], ram_only=RAM_ONLY_ICE40, ram_read_ports=3,
+                ram_read_regs=PORT_REGS, raw_ports=[2], early_ram_writes=True)
     b = CSRBank(external_w1c=["FAULT"])
-    ram_words = {REGMAP.by_name(n).offset >> 2: b.port(n).value for n in RAM_ONLY}
-    others = [*[r.offset >> 2 for r in REGMAP if r.name not in RAM_ONLY][:20], 15 + 64, 255]
-    seen = {"reads": 0, "nonzero": 0, "held_writes": 0, "same_word": 0}
+    ram_words = {REGMAP.by_name(n).offset >> 2: b.port(n).value for n in RAM_ONLY_ICE40}
+    port_words = [[REGMAP.by_name(n).offset >> 2 for n in regs] for regs in PORT_REGS]
+    others = [*[r.offset >> 2 for r in REGMAP if r.name not in RAM_ONLY_ICE40][:20], 15 + 64,
+              255]
+    seen = {"reads": 0, "nonzero": 0, "held_writes": 0, "same_word": 0, "raw_valid": 0}
+    held_word = [0, 0, 0]
     last = {"w": False, "en": False}
-    held = [0, 0]
+    held = [0, 0, 0]
 
     def hook(ctx, rng, rst):
         w = not last["w"] and not ctx.get(a.bus.r_stb) and rng.random() < 0.6
@@ -573,9 +583,10 @@ def test_early_ram_writes_read_as_flip_flops_would_hold_them() -> None:
         last["en"] = en
         seen["held_writes"] += en and last["w"]
         expect = []
-        for k in range(2):
+        for k in range(3):
             port = getattr(a, f"ram_rd{k}")
-            word = rng.choice(list(ram_words)) if rng.random() < 0.8 else rng.choice(others)
+            word = rng.choice(port_words[k]) if rng.random() < 0.8 else rng.choice(
+                others + list(ram_words))
             ctx.set(port.addr, word)
             ctx.set(port.en, en)
             if en and w and rng.random() < 0.5:  # a write to the word being read: deferred
@@ -583,25 +594,31 @@ def test_early_ram_writes_read_as_flip_flops_would_hold_them() -> None:
                 for bank in (a, b):
                     ctx.set(bank.bus.w_addr, word)
             if en:
-                held[k] = 0 if rst or word not in ram_words else ctx.get(ram_words[word])
+                held[k] = (0 if rst or word not in port_words[k]
+                           else ctx.get(ram_words[word]) & 0xFFFF_FFFF)
+                held_word[k] = word
             elif rst:
                 held[k] = 0
-            expect.append((k, word, held[k]))
+            expect.append((k, held_word[k], held[k]))
         seen["reads"] += en
 
         def after(ctx):
             bad = []
             for k, word, value in expect:
-                got = ctx.get(getattr(a, f"ram_rd{k}").data)
+                port = getattr(a, f"ram_rd{k}")
+                got, valid = ctx.get(port.data), ctx.get(port.valid)
                 seen["nonzero"] += value != 0
-                if got != value:
-                    bad.append((f"ram_rd{k} word {word}", got, value))
+                seen["raw_valid"] += k == 2 and valid and value != 0
+                if valid and word not in port_words[k]:
+                    bad.append((f"ram_rd{k} word {word}: valid for another port's word", valid))
+                if (got if k != 2 or valid else 0) != value or (not valid and value):
+                    bad.append((f"ram_rd{k} word {word}", got, valid, value))
             return bad
         return after
 
     _side_by_side(a, b, seed=13, hook=hook, min_writes=250)
     assert seen["reads"] > 400 and seen["nonzero"] > 200 and seen["held_writes"] > 50, seen
-    assert seen["same_word"] > 30, seen
+    assert seen["same_word"] > 30 and seen["raw_valid"] > 100, seen
 
 
 def test_ram_only_registers_are_refused_where_they_cannot_work() -> None:
@@ -615,3 +632,9 @@ def test_ram_only_registers_are_refused_where_they_cannot_work() -> None:
         CSRBank(ram_read_ports=1, readback_ram=False)
     with pytest.raises(ValueError, match=r"serve RAM-only registers: name at least one .* not 2"):
         CSRBank(ram_read_ports=2)  # nothing for them to read: they would be left undriven
+    with pytest.raises(ValueError, match=r"RAM read registers must name, for each of the 2 "):
+        CSRBank(ram_only=RAM_ONLY, ram_read_ports=2, ram_read_regs=[RAM_ONLY])
+    with pytest.raises(ValueError, match=r"RAM read registers .* ports, RAM-only registers"):
+        CSRBank(ram_only=RAM_ONLY, ram_read_ports=1, ram_read_regs=[["AXIS0_VMAX"]])
+    with pytest.raises(ValueError, match=r"Raw ports must be port numbers in 0..1, not \[2\]"):
+        CSRBank(ram_only=RAM_ONLY, ram_read_ports=2, raw_ports=[2])

@@ -38,39 +38,48 @@ def setup_inputs(script: dict, axes: int = AXES, vmax: int = VMAX_RAW, timing=No
 
 #: The inputs ``registered_inputs`` delays by one cycle (levels, and the abort strobe).
 REGISTERED = {"kill", "abort", "stop_request", "inhibit_pos", "inhibit_neg"}
-#: The area-first datapath reads these through ``ramp_cfg_*`` (the top: from block RAM).
-RAMP_CFG = ("jog_accel", "jog_jerk", "stop_decel")
+#: The area-first datapath reads these through ``ramp_cfg_*`` and ``jog_rd_*`` (the top:
+#: from the bank's block RAM).
+RAMP_CFG = ("jog_accel", "jog_jerk", "stop_decel", "jog_vel")
+#: what a never-written JOG_VEL word reads on the raw port (the datapath must ignore it)
+UNWRITTEN = 0x5A5A_A5A5
 
 
 class RampConfigRegs(Elaboratable):
-    """The ramp configuration of an area-first datapath in flip-flops, as the arrays of the
-    other build: answers ``ramp_cfg_axis`` / ``ramp_cfg_stop`` a cycle later with the values
-    of the request cycle, only for a cycle with ``ramp_cfg_en`` (holding the answer
-    otherwise), as the bank's block RAM does."""
+    """The ramp configuration and ``jog_vel`` of an area-first datapath in flip-flops, as the
+    arrays of the other build: answers ``ramp_cfg_axis`` / ``ramp_cfg_stop`` and
+    ``jog_rd_axis`` a cycle later with the values of the request cycle, only for a cycle with
+    ``ramp_cfg_en`` / ``jog_rd_en`` (holding the answer otherwise), as the bank's block RAM
+    does; ``jog_valid`` is 0, and ``jog_word`` garbage, for an axis whose ``jog_vel`` the
+    script has not set (a RAM word not written since reset, on a raw port)."""
 
     def __init__(self, dut: MotionDatapath) -> None:
         self.dut = dut
         for name in RAMP_CFG:
             setattr(self, name, [Signal(32, name=f"{name}{i}") for i in range(dut.axes)])
+        self.jog_written = [Signal(name=f"jog_written{i}") for i in range(dut.axes)]
 
     def elaborate(self, platform) -> Module:
         m = Module()
         dut = m.submodules.dut = self.dut
-        accel, jerk = Signal(32), Signal(32)
+        accel, jerk, word, valid = Signal(32), Signal(32), Signal(32), Signal()
         for i in range(dut.axes):
             with m.If(dut.ramp_cfg_en & (dut.ramp_cfg_axis == i)):
                 m.d.sync += [accel.eq(Mux(dut.ramp_cfg_stop, self.stop_decel[i],
                                           self.jog_accel[i])),
                              jerk.eq(self.jog_jerk[i])]
-        m.d.comb += [dut.ramp_accel.eq(accel), dut.ramp_jerk.eq(jerk)]
+            with m.If(dut.jog_rd_en & (dut.jog_rd_axis == i)):
+                m.d.sync += [word.eq(Mux(self.jog_written[i], self.jog_vel[i], UNWRITTEN)),
+                             valid.eq(self.jog_written[i])]
+        m.d.comb += [dut.ramp_accel.eq(accel), dut.ramp_jerk.eq(jerk), dut.jog_word.eq(word),
+                     dut.jog_valid.eq(valid)]
         return m
 
 
 def one_jog_start_a_cycle(script: dict) -> dict:
     """``script`` as the area-first datapath's preconditions want it (``hdl.datapath``, as
     the core's bus gives them): a jog start of several axes becomes one per axis, each two
-    cycles after the one before, later ones moved on alike; no ``jog_vel`` change in the
-    cycle after a jog start of its axis (checked)."""
+    cycles after the one before, later ones moved on alike."""
     out: dict = {}
     starts: list[tuple[int, int]] = []  # (cycle, axis) wanted, in order
     for c in sorted(script):
@@ -83,8 +92,6 @@ def one_jog_start_a_cycle(script: dict) -> dict:
     for c, a in starts:
         c = max(c, last + 2)
         out.setdefault(c, []).append(("strobe", "jog_start", 1 << a))
-        assert not any(act[:2] == ("param", "jog_vel") and act[3] == a
-                       for act in script.get(c + 1, [])), f"jog_vel of axis {a} at {c + 1}"
         last = c
     return out
 
@@ -128,8 +135,12 @@ def run_both(script: dict, n_cycles: int, *, axes=AXES, tick_log2=TICK_LOG2, dep
             strobes_to_clear = []
             for act in script.get(c, []):
                 kind = act[0]
-                if kind == "param":
-                    ctx.set(getattr(top if act[1] in RAMP_CFG else dut, act[1])[act[3]], act[2])
+                if kind == "param" and area_first and act[1] in RAMP_CFG:
+                    ctx.set(getattr(top, act[1])[act[3]], act[2])
+                    if act[1] == "jog_vel":
+                        ctx.set(top.jog_written[act[3]], 1)
+                elif kind == "param":
+                    ctx.set(getattr(dut, act[1])[act[3]], act[2])
                 elif kind == "level":
                     sig = getattr(dut, act[1])
                     if len(act) > 3 and act[3] is not None:
@@ -361,12 +372,14 @@ def test_ramp_config_written_around_each_entry(area_first, offset):
     assert len(rtl["rises"][1]) > 20, len(rtl["rises"][1])
 
 
-@pytest.mark.parametrize("offset", [-2, -1, 0, 1])
+@pytest.mark.parametrize("offset", [-4, -3, -2, -1, 0, 1])
 def test_jog_start_around_each_entry_area_first(offset):
-    """Jog starts with new ``jog_vel`` values two cycles before, in the cycle before, in and
-    after an axis' ramp entry, each tick another axis, on 4 axes: the area-first build reads
-    the target from block RAM in the cycle before the entry, so a start there counts from
-    the axis' next entry (its write waits a cycle); RTL and model agree on every edge."""
+    """Jog starts with new ``jog_vel`` values, each tick another axis, on 4 axes, whose strobe
+    comes ``offset`` cycles from the axis' ramp entry: the area-first build acts on a jog
+    strobe two cycles late (its ``JOG_VEL`` read from block RAM) and reads the entry's
+    target from block RAM in the cycle before the entry, so a start acting there (offset -3)
+    counts from the axis' next entry (it writes the axis' other word); offsets -4..1 put the
+    acting cycle two before to three after the entry. RTL and model agree on every edge."""
     axes, k = 4, 7
     period = 1 << k
     script: dict = {}
@@ -387,7 +400,56 @@ def test_jog_start_around_each_entry_area_first(offset):
     rtl, model = run_both(script, (ticks + 4) * period, axes=axes, tick_log2=k,
                           registered=True, area_first=True, name=f"jog_entry{offset}")
     compare(rtl, model, axes=axes)
-    assert all(len(r) > 50 for r in rtl["rises"]), [len(r) for r in rtl["rises"]]
+    assert all(len(r) > 30 for r in rtl["rises"]), [len(r) for r in rtl["rises"]]
+
+
+@pytest.mark.parametrize("delay", [0, 1, 2, 3])
+@pytest.mark.parametrize("event", ["stop", "abort", "kill", "stop_request"])
+def test_jog_start_meets_a_stop_area_first(event, delay):
+    """The area-first build acts on a jog strobe two cycles after it (``JOG_VEL`` comes from
+    block RAM): a kill, abort or stop ``delay`` cycles after the strobe drops the start when
+    it falls in the strobe's cycle or the one after (0, 1), as in its acting cycle (2); one
+    cycle later (3) it meets a jog that has begun. Here every event is one cycle long, so a
+    start that the event did not drop would jog (checked with no event at all)."""
+    k = 6
+    script: dict = {}
+    setup_inputs(script)
+    script[0] += [("param", "jog_vel", D1.to_int(3.0), 0),
+                  ("param", "jog_accel", D2.to_int(0.5), 0),
+                  ("param", "stop_decel", D2.to_int(0.5), 0)]
+    s = 40
+    script.setdefault(s, []).append(("strobe", "jog_start", 1))
+    rtl, model = run_both(dict(script), 700, area_first=True, tick_log2=k, name="jog_free")
+    compare(rtl, model)
+    assert len(rtl["rises"][0]) > 10, "the jog start alone must move the axis"
+    at = s + delay
+    if event in ("stop", "abort"):
+        script.setdefault(at, []).append(("strobe", event))
+    else:
+        script.setdefault(at, []).append(("level", event, 1))
+        script.setdefault(at + 1, []).append(("level", event, 0))
+    rtl, model = run_both(script, 700, area_first=True, tick_log2=k, name=f"jog_{event}")
+    compare(rtl, model)
+    assert not rtl["rises"][0], f"a jog start {delay} cycles before a {event} moved the axis"
+
+
+def test_jog_start_of_an_unwritten_jog_vel_area_first():
+    """The area-first build reads ``JOG_VEL`` from block RAM, whose word means nothing until
+    the bus writes it (the bank's ``valid`` says so; the harness then hands garbage): a jog
+    start of an axis whose ``jog_vel`` was never set aims at 0, as the register's reset value
+    would: no motion, no ``bad_value``, while the other axis jogs."""
+    k = 6
+    script: dict = {}
+    setup_inputs(script)
+    script[0] += [("param", "jog_vel", D1.to_int(2.0), 0),
+                  ("param", "jog_accel", D2.to_int(0.5), 0),
+                  ("param", "jog_accel", D2.to_int(0.5), 1)]
+    script.setdefault(10, []).append(("strobe", "jog_start", 0b01))
+    script.setdefault(12, []).append(("strobe", "jog_start", 0b10))
+    rtl, model = run_both(script, 700, area_first=True, tick_log2=k, name="jog_unwritten")
+    compare(rtl, model)
+    assert len(rtl["rises"][0]) > 10 and not rtl["rises"][1], [len(r) for r in rtl["rises"]]
+    assert rtl["flags"] == 0, bin(rtl["flags"])
 
 
 #: Stop moments around a tick (tick cycle = phase T - 1): the ramp feeds axis i in cycle

@@ -86,6 +86,11 @@ class DatapathModel(QuietMixin, ControlMixin):
         self.block_to_cmd = area_first
         # the area-first build reads a ramp entry's jog target in the cycle before it
         self.target_read_ahead = area_first
+        # and a jog start's JOG_VEL from block RAM: its jog strobes act two cycles late, with
+        # jog_vel of the strobe's cycle and vmax of the one after (hdl.datapath._jog_reads),
+        # unless a kill, abort or stop falls in the strobe's cycle or the one after
+        self.jog_delay = 2 if area_first else 0
+        self._stop_strobes: set[int] = set()  # (area-first) cycles with a stop strobe
         self.T = 1 << tick_log2
         self.W = record_words(axes)
         self.now = 0  # every cycle < now is processed
@@ -165,6 +170,12 @@ class DatapathModel(QuietMixin, ControlMixin):
         self._check(cycle)
         if name not in STROBES:
             raise ValueError(f"Strobe must be one of {STROBES}, not {name!r}")
+        if name == "stop" and self.jog_delay:
+            self._stop_strobes.add(cycle)
+        if name in ("jog_start", "jog_stop") and self.jog_delay:
+            d = self._inputs(cycle + self.jog_delay)
+            d[name] = d.get(name, 0) | mask
+            return
         d = self._inputs(cycle)
         d[name] = d.get(name, 0) | mask
 

@@ -89,6 +89,8 @@ class ControlMixin:
         start = "start" in inp
         jog_start = inp.get("jog_start", 0)
         jog_stop = inp.get("jog_stop", 0)
+        if self.jog_delay and (jog_start or jog_stop) and self._jog_cancelled(x):
+            jog_start = jog_stop = 0
         n = self.axes
         sets: set[int] = set()
         if self.zero_timing_seen and any(
@@ -113,8 +115,10 @@ class ControlMixin:
 
         def bad_jog(a: int) -> bool:
             # registered in the gateware too: jog_vel and vmax of the cycle before jog_start
+            # (area-first: jog_vel of the strobe's cycle, read from block RAM)
             c = max(x - 1, 0)
-            return abs(self._p("jog_vel", a, c) << (ACC_FRAC - VELOCITY.frac)) > vmax_int(a, c)
+            return (abs(self._p("jog_vel", a, x - self.jog_delay) << (ACC_FRAC - VELOCITY.frac))
+                    > vmax_int(a, c))
 
         if abort and not kill:
             self.blocks.append((x, x + 1))
@@ -205,7 +209,7 @@ class ControlMixin:
                             if bad_jog(a):
                                 sets.add(3)
                             else:
-                                jv = self._p("jog_vel", a, x)
+                                jv = self._p("jog_vel", a, x - self.jog_delay)
                                 self._set_target(x, a, jv << (ACC_FRAC - VELOCITY.frac))
                         elif jog_stop >> a & 1:
                             self._set_target(x, a, 0)
@@ -301,6 +305,13 @@ class ControlMixin:
     def _set_targets(self, x: int, values: list[int]) -> None:
         for a, v in enumerate(values):
             self._set_target(x, a, v)
+
+    def _jog_cancelled(self, x: int) -> bool:
+        """Area-first: a kill, abort or stop in the cycle of the jog strobes acting in ``x``
+        or the one after drops them (``hdl.datapath._jog_reads``)."""
+        stop_req = self.levels[("stop_request", None)]
+        return any(self._block(y) or stop_req.at(y) or y in self._stop_strobes
+                   for y in range(x - self.jog_delay, x))
 
     def _entry_target(self, x: int, a: int) -> int:
         """The target axis ``a``'s ramp entry in cycle ``x`` works toward: the current one,
