@@ -21,6 +21,16 @@ Timing, in clock cycles (cycle ``c`` is sampled by the rising edge that ends it)
 * Changing ``debounce`` takes effect immediately: the running count is compared with the new
   value every cycle.
 
+Prescaled (``debounce_shift`` = k > 0, the area-first iCE40 build: k = 8, 5.12 us at 50 MHz):
+the run counters count the ticks of one shared prescaler (high in every cycle ``c`` with
+``c % 2**k == 2**k - 1``) instead of cycles, so each is k bits narrower. The setting is
+rounded up to ticks and registered: ``m(c) = 0`` for ``debounce(c - 1) <= 1``, else
+``ceil(debounce(c - 1) / 2**k)`` (at most ``2**(width - k) - 1``; ``debounce(-1) = 0``). A run
+that starts in cycle ``a`` is accepted in the first cycle ``t`` with ``ticks in [a, t) >=
+m(t)``, visible from ``t + 1``: at once for ``m = 0`` (the latency 3 of no debounce), else in
+the cycle after its ``m``-th tick, so after between ``(m - 1) * 2**k + 1`` and ``m * 2**k``
+cycles of stability: ``debounce`` to within ``2**k`` cycles either way.
+
 Polarity: E-stop is always active-low (a broken wire or a missing connector reads as an E-stop,
 and no register write can turn that off). Limits and servo alarms default to active-low
 (normally-closed switches, alarm outputs that open on fault), the material sensor to
@@ -30,12 +40,13 @@ start at the inactive level of the default polarity so that a reset never shows 
 
 from __future__ import annotations
 
-from amaranth import Cat, Module, Signal
+from amaranth import Cat, Module, Mux, Signal
 from amaranth.lib import wiring
 from amaranth.lib.cdc import FFSynchronizer
 from amaranth.lib.wiring import In, Out
 
 __all__ = [
+    "DEBOUNCE_SHIFT",
     "SYNC_STAGES",
     "ConditionedSignature",
     "DebounceCounter",
@@ -45,6 +56,7 @@ __all__ = [
 ]
 
 SYNC_STAGES = 2  # flip-flops of the synchroniser: the fixed part of every input's latency
+DEBOUNCE_SHIFT = 8  # the area-first build's debounce prescaler: 2**8 cycles a tick
 
 
 def _reject(component: object, message: str) -> ValueError:
@@ -109,10 +121,15 @@ class DebounceCounter(wiring.Component):
     chain, ``run + debounce_n + 1`` carries out iff ``run >= debounce``, with no adder in front
     of it. The complement is paid once where the setting is shared.
 
+    Prescaled (``prescaled``): the counter counts the ``stb`` ticks of the run before this
+    cycle (0 after a clear) and ``debounce_n`` is ``~m``, the setting in ticks (the module doc).
+
     Parameters
     ----------
     width : int
         Width of the run counter and of ``debounce_n`` [bits].
+    prescaled : bool
+        Count ``stb`` ticks instead of cycles.
 
     Members
     -------
@@ -120,27 +137,33 @@ class DebounceCounter(wiring.Component):
         Synchronised level.
     debounce_n : In(width)
         ``~debounce``: the complemented stability setting [cycles], compared every cycle.
+    stb : In(1), only with ``prescaled``
+        The prescaler's tick.
     o : Out(1)
         Accepted level, registered; resets to 0 (inactive).
     """
 
-    def __init__(self, width: int) -> None:
+    def __init__(self, width: int, prescaled: bool = False) -> None:
         if not isinstance(width, int) or isinstance(width, bool) or not 1 <= width <= 32:
             raise _reject(self, f"Debounce width must be an integer in 1..32 bits, not {width!r}")
         self._width = width
-        super().__init__({"i": In(1), "debounce_n": In(width), "o": Out(1)})
+        self._prescaled = bool(prescaled)
+        super().__init__({"i": In(1), "debounce_n": In(width), "o": Out(1),
+                          **({"stb": In(1)} if prescaled else {})})
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        # Cycles the input has differed from the accepted level, this one included (if it does).
-        run = Signal(self._width, init=1)
+        # Cycles the input has differed from the accepted level, this one included (if it does);
+        # prescaled: ticks of the run before this cycle.
+        first = 0 if self._prescaled else 1
+        run = Signal(self._width, init=first)
         reached = Signal()
         m.d.comb += reached.eq((run + self.debounce_n + 1)[self._width])  # run >= debounce
         with m.If((self.i == self.o) | reached):
-            m.d.sync += run.eq(1)
+            m.d.sync += run.eq(first)
         with m.Else():
             # Cannot wrap: the clear above fires once run reaches debounce <= 2**width - 1.
-            m.d.sync += run.eq(run + 1)
+            m.d.sync += run.eq(run + (self.stb if self._prescaled else 1))
         with m.If(reached):
             m.d.sync += self.o.eq(self.i)
         return m
@@ -195,6 +218,9 @@ class InputConditioner(wiring.Component):
     debounce_width : int
         Width of the ``debounce`` port [bits], 16..32, default 24 (the DEBOUNCE register; 335 ms
         at 50 MHz).
+    debounce_shift : int
+        0 (default): debounce counted in cycles; k in 1..8: in ticks of a shared ``2**k``-cycle
+        prescaler, the setting rounded up to ticks (the module doc).
 
     Members
     -------
@@ -216,7 +242,8 @@ class InputConditioner(wiring.Component):
         Debounced levels, 1 = active, registered; ``2 + max(debounce, 1)`` cycles after the pin.
     """
 
-    def __init__(self, n_axes: int = 4, debounce_width: int = 24) -> None:
+    def __init__(self, n_axes: int = 4, debounce_width: int = 24,
+                 debounce_shift: int = 0) -> None:
         try:
             n_axes = _check_axes(n_axes)
         except ValueError as error:
@@ -229,8 +256,13 @@ class InputConditioner(wiring.Component):
             raise _reject(
                 self, f"Debounce width must be an integer in 16..32 bits, not {debounce_width!r}"
             )
+        if (not isinstance(debounce_shift, int) or isinstance(debounce_shift, bool)
+                or not 0 <= debounce_shift <= 8):
+            raise _reject(self, f"Debounce shift must be an integer in 0..8, not "
+                                f"{debounce_shift!r}")
         self.n_axes = n_axes
         self.debounce_width = debounce_width
+        self.debounce_shift = debounce_shift
         ones = (1 << n_axes) - 1
         super().__init__({
             "estop_pin": In(1, init=1),
@@ -251,8 +283,19 @@ class InputConditioner(wiring.Component):
         n = self.n_axes
         ones = (1 << n) - 1
         # One complemented setting for every debouncer (they share it).
-        debounce_n = Signal(self.debounce_width)
-        m.d.comb += debounce_n.eq(~self.debounce)
+        k = self.debounce_shift
+        cw = self.debounce_width - k  # the run counters' width
+        debounce_n = Signal(cw, init=(1 << cw) - 1 if k else 0)  # (prescaled: ~0 at reset)
+        if k:  # prescaled: the setting in ticks, rounded up and registered (the module doc)
+            pre, stb = Signal(k), Signal()
+            m.d.sync += [pre.eq(pre + 1), stb.eq(pre == (1 << k) - 2)]
+            d = self.debounce
+            up = Signal(cw + 1)
+            m.d.comb += up.eq((d + ((1 << k) - 1)) >> k)
+            ticks = Mux(d[1:] == 0, 0, Mux(up[cw], (1 << cw) - 1, up[:cw]))
+            m.d.sync += debounce_n.eq(~ticks)
+        else:
+            m.d.comb += debounce_n.eq(~self.debounce)
         # (raw pin, active_low, conditioned output, inactive raw level at reset) per group; the
         # estop polarity is the constant 1 on purpose (see the module docstring).
         groups = [
@@ -270,10 +313,12 @@ class InputConditioner(wiring.Component):
             )
             levels = []
             for bit in range(width):
-                deb = DebounceCounter(self.debounce_width)
+                deb = DebounceCounter(cw, prescaled=bool(k))
                 m.submodules[f"debounce{index}_{bit}"] = deb
                 m.d.comb += [deb.i.eq(synced[bit] ^ _bit(active_low, bit)),
                              deb.debounce_n.eq(debounce_n)]
+                if k:
+                    m.d.comb += deb.stb.eq(stb)
                 levels.append(deb.o)
             m.d.comb += out.eq(Cat(*levels))
         return m

@@ -18,7 +18,7 @@ from sw.regmap import REGMAP, RegisterMap, build_regmap
 from .axi_lite import AXI4LiteSlave, axil_members, forward_axil
 from .csr import CSRBank
 from .datapath import MotionDatapath, State
-from .inputs import InputConditioner
+from .inputs import DEBOUNCE_SHIFT, InputConditioner
 from .interlocks import FAULT_NAMES, SPARE_NAMES, Interlocks
 from .watchdog import Watchdog
 
@@ -137,7 +137,9 @@ class MotionCore(wiring.Component):
         m.submodules.axil = axil = AXI4LiteSlave(AXI_ADDR_WIDTH, bank,
                                                  full_rate=not self.area_first)
         m.submodules.datapath = dp = self._datapath
-        m.submodules.inputs = cond = InputConditioner(n)
+        # (area-first: the debouncers count ticks of a shared prescaler, DEBOUNCE_SHIFT)
+        m.submodules.inputs = cond = InputConditioner(
+            n, debounce_shift=DEBOUNCE_SHIFT if self.area_first else 0)
         m.submodules.interlocks = ilk = Interlocks(n)
         m.submodules.watchdog = wdt = Watchdog()
 

@@ -142,40 +142,51 @@ def test_debouncer_never_wraps_at_full_scale():
     assert all(out[first:]), "level dropped after acceptance (counter wrapped?)"
 
 
-def random_pin(rng: random.Random, n: int, idle: int) -> list[int]:
-    """Bursts of random-length pulses, mostly around small debounce settings."""
+def random_pin(rng: random.Random, n: int, idle: int, scale: int = 1) -> list[int]:
+    """Bursts of random-length pulses, mostly around small debounce settings (times
+    ``scale``, the prescaler's period, give or take a few cycles)."""
     values, level, c = [], idle, 0
     while c < n:
         length = rng.choice([1, 1, 2, 3, 4, 5, 6, 8, 12, 30])
+        if scale > 1:
+            length = max(1, length * scale + rng.randint(-scale, scale))
         values += [level] * length
         c += length
         level ^= 1
     return values[:n]
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_model_matches_rtl_on_random_sequences(seed):
+@pytest.mark.parametrize(("seed", "shift"), [(1, 0), (2, 0), (3, 0), (4, 2), (5, 3), (6, 3)])
+def test_model_matches_rtl_on_random_sequences(seed, shift):
+    """Random pulse trains on every input, a polarity flip and debounce changes, RTL against
+    the model; with a prescaler (``shift``) too, its pulses and settings scaled by its period
+    (settings 0 and 1, no debounce, among them)."""
     rng = random.Random(seed)
-    n_axes, n = 2, 500
+    scale = 1 << shift
+    n_axes, n = 2, 500 * scale
     ones = (1 << n_axes) - 1
     bits = {"estop": 1, "limit_min": n_axes, "limit_max": n_axes, "alarm": n_axes, "material": 1}
     idle = {"estop": 1, "limit_min": ones, "limit_max": ones, "alarm": ones, "material": 0}
     per_bit = {
-        (g, b): random_pin(rng, n, (idle[g] >> b) & 1) for g in GROUPS for b in range(bits[g])
+        (g, b): random_pin(rng, n, (idle[g] >> b) & 1, scale)
+        for g in GROUPS for b in range(bits[g])
     }
     pins = {
         g: [sum(per_bit[g, b][c] << b for b in range(bits[g])) for c in range(n)] for g in GROUPS
     }
-    later = sorted((rng.randrange(1, n), rng.randint(0, 6)) for _ in range(4))
-    deb_changes = sorted(dict([(0, rng.randint(0, 4)), *later]).items())
+    later = sorted((rng.randrange(1, n), rng.choice([0, 1, rng.randint(0, 6 * scale)]))
+                   for _ in range(4))
+    deb_changes = sorted(dict([(0, rng.randint(0, 4 * scale)), *later]).items())
     debounce = [0] * n
     for c in range(n):
         debounce[c] = [v for cc, v in deb_changes if cc <= c][-1]
     flip = rng.randrange(50, n)
     active_low = {"alarm": [ones] * flip + [ones ^ 1] * (n - flip)}
-    seen = run_conditioner(InputConditioner(n_axes=n_axes), n, pins, debounce, active_low)
+    seen = run_conditioner(InputConditioner(n_axes=n_axes, debounce_shift=shift), n, pins,
+                           debounce, active_low)
 
-    model = InputsModel(n_axes, debounce=deb_changes, active_low={"alarm": [(flip, ones ^ 1)]})
+    model = InputsModel(n_axes, debounce=deb_changes, active_low={"alarm": [(flip, ones ^ 1)]},
+                        debounce_shift=shift)
     for (group, bit), trace in per_bit.items():
         changes = [(c, v) for c, v in enumerate(trace) if c == 0 or v != trace[c - 1]]
         predicted = model.condition(group, bit, changes)
@@ -202,10 +213,50 @@ def test_model_threshold_by_hand():
     assert condition_input([(10, 1), (12, 0)], idle_level=0, active_low=0, debounce=3) == []
 
 
+@pytest.mark.parametrize(("debounce", "pulse", "rise"), [
+    (20, 40, 33),  # m = ceil(20 / 8) = 3: prescaler ticks at 15, 23, 31 -> accepted in 32
+    (20, 20, None),  # 3 ticks need 17..24 stable cycles from cycle 12: 20 is not enough here
+    (8, 40, 17),  # m = 1: the first tick, 15 -> visible 16 + 1
+    (1, 1, 13),  # no debounce: latency 3, a one-cycle pulse passes
+    (0, 1, 13),
+])
+def test_prescaled_debounce_by_hand(debounce, pulse, rise):
+    """The prescaled debouncer (period 8, ticks in cycles 7, 15, 23, ...) on a material pin
+    that rises in cycle 10 for ``pulse`` cycles (synchronised: 12): the expected rise is
+    worked out from the module doc's rule, not taken from the code; the model agrees."""
+    n = 80
+    pins = idle_pins(1, n)
+    pins["material"] = [int(10 <= c < 10 + pulse) for c in range(n)]
+    seen = run_conditioner(InputConditioner(n_axes=1, debounce_shift=3), n, pins, debounce)
+    got = rising_cycles(seen["material"])
+    assert got == ([] if rise is None else [rise]), got
+    model = condition_input([(10, 1), (10 + pulse, 0)], idle_level=0, active_low=0,
+                            debounce=debounce, debounce_shift=3)
+    assert [c for c, v in model if v] == got, model
+
+
+def test_prescaled_setting_counts_from_the_next_cycle():
+    """The prescaled setting is registered: a change to ``debounce`` in cycle c rules from
+    c + 1 (the module doc). A material pin rises in cycle 10 (synchronised: 12) while the
+    setting goes from 0 to 24 (3 ticks of 8) in cycle 12 (or 11): the run that starts in 12
+    still sees 0 there and passes at once (visible 13); the change one cycle earlier rules
+    it, and it waits for the ticks in 15, 23 and 31 (visible 33)."""
+    n = 60
+    pins = idle_pins(1, n)
+    pins["material"] = [int(c >= 10) for c in range(n)]
+    for change, rise in ((12, 13), (11, 33)):
+        debounce = [0 if c < change else 24 for c in range(n)]
+        seen = run_conditioner(InputConditioner(n_axes=1, debounce_shift=3), n, pins, debounce)
+        assert rising_cycles(seen["material"]) == [rise], (change, seen["material"][:40])
+        assert condition_input([(10, 1)], idle_level=0, active_low=0,
+                               debounce=[(change, 24)], debounce_shift=3) == [(rise, 1)]
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
         ({"n_axes": 0}, "Axis count must be an integer in 1..16, not 0"),
+        ({"debounce_shift": 9}, "Debounce shift must be an integer in 0..8, not 9"),
         ({"debounce_width": 8}, "Debounce width must be an integer in 16..32 bits, not 8"),
     ],
 )

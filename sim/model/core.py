@@ -38,7 +38,7 @@ from sw.regmap import REGMAP, RegisterMap, build_regmap
 
 from .core_registers import PARAM_REGS, RegisterSide, record
 from .datapath import DatapathModel, State
-from .inputs import Changes, InputsModel, value_at
+from .inputs import DEBOUNCE_SHIFT, Changes, InputsModel, value_at
 from .interlocks import InterlocksModel
 from .lookahead import restore_stepgen, restore_track, snap_stepgen, snap_track
 from .regbank import RegBankModel
@@ -332,7 +332,8 @@ class CoreModel(RegisterSide):
 
     def _recondition(self, group: str) -> None:
         pol = {group: self._polarity[group]} if group in self._polarity else None
-        model = InputsModel(self.axes, debounce=self._debounce, active_low=pol)
+        model = InputsModel(self.axes, debounce=self._debounce, active_low=pol,
+                            debounce_shift=DEBOUNCE_SHIFT if self.area_first else 0)
         self._cond[group] = model.condition_group(group, self._pins[group])
 
     # --- pins ----------------------------------------------------------------------------------

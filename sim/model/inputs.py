@@ -15,7 +15,10 @@ Conventions (shared by every model in ``sim.model``):
 The RTL timing this reproduces (see ``hdl/inputs.py``): ``synced(c) = pin(c - 2)`` (the
 flip-flops start at the input's idle level), ``s = synced ^ active_low``, and the debouncer
 accepts a run of ``s != L`` that started at cycle ``a`` on the first cycle ``t >= a`` with
-``t - a + 1 >= max(debounce(t), 1)``, visible from ``t + 1``.
+``t - a + 1 >= max(debounce(t), 1)``, visible from ``t + 1``. Prescaled (``debounce_shift``
+k > 0, the area-first build): on the first ``t >= a`` with ``t // 2**k - a // 2**k >=
+m(t)`` (the prescaler's ticks, in cycles ``c % 2**k == 2**k - 1``, in ``[a, t)``), where
+``m(t)`` is ``debounce(t - 1)`` in ticks, rounded up (0 for ``<= 1``; ``debounce(-1) = 0``).
 """
 
 from __future__ import annotations
@@ -23,12 +26,14 @@ from __future__ import annotations
 from bisect import bisect_right
 from collections.abc import Mapping, Sequence
 
-__all__ = ["Changes", "InputsModel", "Schedule", "condition_input", "value_at"]
+__all__ = ["DEBOUNCE_SHIFT", "Changes", "InputsModel", "Schedule", "condition_input",
+           "value_at"]
 
 Changes = list[tuple[int, int]]
 Schedule = int | Sequence[tuple[int, int]]
 
 SYNC_STAGES = 2
+DEBOUNCE_SHIFT = 8  # the area-first build's debounce prescaler (hdl.inputs.DEBOUNCE_SHIFT)
 
 
 def _as_changes(schedule: Schedule, initial: int, field: str) -> Changes:
@@ -72,6 +77,8 @@ def condition_input(
     active_low: Schedule,
     debounce: Schedule = 0,
     active_low_init: int | None = None,
+    debounce_shift: int = 0,
+    debounce_width: int = 24,
 ) -> Changes:
     """Predict the conditioned level of one input bit.
 
@@ -85,6 +92,7 @@ def condition_input(
     debounce : schedule of the ``debounce`` port [cycles].
     active_low_init : initial polarity when ``active_low`` is a change list (default
         ``idle_level``: the reset polarity is active-low exactly when the idle pin level is 1).
+    debounce_shift, debounce_width : the conditioner's parameters (``hdl.inputs``).
 
     Returns
     -------
@@ -94,10 +102,12 @@ def condition_input(
     pol = _as_changes(active_low, idle_level if active_low_init is None else active_low_init,
                       "active_low")
     deb = _as_changes(debounce, 0, "debounce")
+    if debounce_shift:
+        deb = _in_ticks(deb, debounce_shift, debounce_width)
     raw = _as_changes(pin, idle_level, "pin")
     # Synchronised level s(c) = raw(c - 2) ^ pol(c): change points are the shifted pin changes
     # and the polarity changes.
-    points = sorted({c + SYNC_STAGES for c, _ in raw[1:]} | {c for c, _ in pol} | {0})
+    points = sorted({c + SYNC_STAGES for c, _ in raw} | {c for c, _ in pol} | {0})
     s = _compress([
         (c, value_at(raw, c - SYNC_STAGES, idle_level) ^ value_at(pol, c)) for c in points
     ])
@@ -108,7 +118,8 @@ def condition_input(
         if value == level:
             continue
         end = s[index + 1][0] if index + 1 < len(s) else None
-        accepted = _first_accept(start, end, deb, deb_cycles)
+        accepted = (_first_accept_ticks(start, end, deb, deb_cycles, debounce_shift)
+                    if debounce_shift else _first_accept(start, end, deb, deb_cycles))
         if accepted is not None:
             out.append((accepted + 1, value))
             level = value
@@ -129,6 +140,32 @@ def _first_accept(start: int, end: int | None, deb: Changes, deb_cycles: list[in
         piece += 1
 
 
+def _in_ticks(deb: Changes, k: int, width: int) -> Changes:
+    """The prescaled setting m(c) (ticks) from the cycle setting: one cycle late, rounded up,
+    0 for a setting <= 1, at most ``2**(width - k) - 1``."""
+    top = (1 << (width - k)) - 1
+
+    def ticks(d: int) -> int:
+        return 0 if d <= 1 else min(-(-d >> k), top)
+
+    return _compress([(0, 0)] + [(c + 1, ticks(v)) for c, v in deb])
+
+
+def _first_accept_ticks(start: int, end: int | None, deb: Changes, deb_cycles: list[int],
+                        k: int) -> int | None:
+    """First cycle t in [start, end) with t // 2**k - start // 2**k >= m(t), or None."""
+    piece = bisect_right(deb_cycles, start) - 1
+    while True:
+        piece_start, m = deb[piece]
+        piece_end = deb[piece + 1][0] if piece + 1 < len(deb) else None
+        t = max(piece_start, start, ((start >> k) + m) << k)
+        if (piece_end is None or t < piece_end) and (end is None or t < end):
+            return t
+        if piece_end is None or (end is not None and piece_end >= end):
+            return None
+        piece += 1
+
+
 class InputsModel:
     """All inputs of one ``InputConditioner`` (same names as its ports, per bit).
 
@@ -137,6 +174,8 @@ class InputsModel:
     n_axes : int
         Axis count of the conditioner.
     debounce : schedule of the shared ``debounce`` port [cycles].
+    debounce_shift : the conditioner's prescaler (0: none; the area-first build:
+        :data:`DEBOUNCE_SHIFT`).
     active_low : mapping from group name (``limit_min``, ``limit_max``, ``alarm``,
         ``material``) to a schedule of that port's value (all bits); missing groups keep the
         reset values (all active-low, material active-high). ``estop`` is always active-low.
@@ -149,11 +188,13 @@ class InputsModel:
         n_axes: int = 4,
         debounce: Schedule = 0,
         active_low: Mapping[str, Schedule] | None = None,
+        debounce_shift: int = 0,
     ) -> None:
         if not isinstance(n_axes, int) or not 1 <= n_axes <= 16:
             raise ValueError(f"Axis count must be an integer in 1..16, not {n_axes!r}")
         self.n_axes = n_axes
         self.debounce = debounce
+        self.debounce_shift = debounce_shift
         self.active_low = dict(active_low or {})
         unknown = set(self.active_low) - set(self.GROUPS[1:])
         if unknown:
@@ -181,7 +222,8 @@ class InputsModel:
                 pol = [(0, (sched >> bit) & 1)]
             else:
                 pol = [(0, idle)] + [(c, (v >> bit) & 1) for c, v in sched]
-        return condition_input(pin, idle_level=idle, active_low=pol, debounce=self.debounce)
+        return condition_input(pin, idle_level=idle, active_low=pol, debounce=self.debounce,
+                               debounce_shift=self.debounce_shift)
 
     def condition_group(self, group: str, pin: Sequence[tuple[int, int]]) -> Changes:
         """Conditioned change list of a whole group (a mask over axes) from the change list
