@@ -223,16 +223,25 @@ class SegmentFifo(wiring.Component):
         # select: a block RAM's clock-to-output leaves no time for logic after it. So word k is
         # addressed one cycle earlier than it is counted (c0 + k: the address of word 0 is
         # rbase already in the cycle the prefetch is decided, word k + 1 while pf_cnt is k).
+        # (late_d23, the area-first build: the address goes through a register instead, so
+        # the word arrives a cycle later straight from the memory, 9 flip-flops instead of 32:
+        # the capture has no logic of its own in front of its flip-flops, and 50 MHz leaves
+        # the time for the routing)
         ridx = Signal(range(W))  # the word addressed this cycle
         rdata_q = Signal(32)
         start_pf = Signal()
-        m.d.comb += [rp.addr.eq(rbase + ridx),
-                     start_pf.eq(~pf_active & ~shadow_valid & ~cap_en & (count != 0))]
+        m.d.comb += start_pf.eq(~pf_active & ~shadow_valid & ~cap_en & (count != 0))
+        if self.late_d23:
+            addr_q = Signal(range(total), name="rd_addr_q")
+            m.d.sync += addr_q.eq(rbase + ridx)
+            m.d.comb += [rp.addr.eq(addr_q), rdata_q.eq(rp_data)]
+        else:
+            m.d.comb += rp.addr.eq(rbase + ridx)
+            m.d.sync += rdata_q.eq(rp_data)
         # which shadow word captures: one flip-flop per word (cap_hot), so that no single
         # net enables all W * 32 shadow flip-flops; pop (the last word) is one of them
         cap_hot = Signal(W)
-        m.d.sync += [cap_en.eq(pf_active), rdata_q.eq(rp_data),
-                     cap_hot.eq(Mux(pf_active, 1 << pf_cnt, 0))]
+        m.d.sync += [cap_en.eq(pf_active), cap_hot.eq(Mux(pf_active, 1 << pf_cnt, 0))]
         with m.If(start_pf | (pf_active & (pf_cnt != W - 1))):
             m.d.sync += ridx.eq(Mux(ridx == W - 1, 0, ridx + 1))
         with m.If(pf_active):
