@@ -26,8 +26,7 @@ cells; the cycle rules they change are in :mod:`hdl.datapath`), the rest as
 :data:`HARDWARE`."""
 
 ICE40_2AXIS = {**ICE40, "axes": 2, "fifo_depth": 64}
-""":data:`ICE40` with two axes and a 64-record FIFO (its records are half as long, so 4
-SB_RAM40_4K as well)."""
+""":data:`ICE40` with two axes and a 64-record FIFO (its records are about half as long)."""
 
 ICE40_1AXIS = {**ICE40, "axes": 1, "fifo_depth": 64}
 """:data:`ICE40` with one axis and a 64-record FIFO."""

@@ -10,10 +10,10 @@ Each target builds :class:`hdl.top.MotionCore` with its own parameters (``Target
 - ``ecp5-25f``: :data:`hdl.build.HARDWARE` (50 MHz, tick_log2 10, 4 axes, 256-record FIFO);
   ``--verilog`` names that build's Verilog (``make verilog``, as ``make synth`` does); without
   it the Verilog is generated from the current sources into ``<out>/ecp5-25f.params.v``.
-- ``ice40-hx8k``: :data:`hdl.build.ICE40` (the same with a 64-record FIFO: 8 of the 32 block RAMs
-  instead of all of them), generated under ``<out>/``.
+- ``ice40-hx8k``: :data:`hdl.build.ICE40` (the area-first blocks and a 32-record FIFO: 4 of
+  the 32 block RAMs), generated under ``<out>/``.
 - ``ice40-hx8k-2axis``, ``ice40-hx8k-1axis``: :data:`hdl.build.ICE40_2AXIS` and
-  :data:`hdl.build.ICE40_1AXIS`, the same with two axes and with one.
+  :data:`hdl.build.ICE40_1AXIS`, the same with two axes and with one (64-record FIFOs).
 
 ``--seeds N`` places and routes each build N times (seeds ``--seed`` onward) and prints every
 seed's Fmax with the median: placement alone moves this design's ECP5 Fmax by several MHz, so
