@@ -86,9 +86,10 @@ def _group_name(reg: Register) -> str:
 
 
 def _members(regmap: RegisterMap, external_w1c: frozenset[str],
-             ram_only: frozenset[str] = frozenset()) -> dict[str, Out]:
+             ram_only: frozenset[str] = frozenset(),
+             zero_flags: frozenset[str] = frozenset()) -> dict[str, Out]:
     """One port group per register (one per 64-bit pair), one member per field; none for
-    the ``ram_only`` registers."""
+    the ``ram_only`` registers; a ``zero`` member for the ``zero_flags`` ones."""
     groups: dict[str, Out] = {}
     for reg in regmap:
         if reg.name in ram_only:
@@ -121,6 +122,11 @@ def _members(regmap: RegisterMap, external_w1c: frozenset[str],
             if "stb" in members:
                 raise ValueError(f"{reg.name}: a strobe register cannot have a field named stb")
             members["stb"] = Out(1)
+        if reg.name in zero_flags:
+            if "zero" in members:
+                raise ValueError(f"{reg.name}: a zero-flag register cannot have a field named "
+                                 f"zero")
+            members["zero"] = Out(1, init=int(_reset_word(reg) == 0))
         groups[_group_name(reg)] = Out(wiring.Signature(members))
     return groups
 
@@ -180,6 +186,11 @@ class CSRBank(wiring.Component):
         value in the ``stb`` cycle if the initiator holds ``w_data`` and ``w_mask`` through
         the cycle after ``w_stb`` (the area-first ``AXI4LiteSlave(full_rate=False)`` does),
         and means nothing otherwise: 32 flip-flops fewer for a 32-bit field.
+    zero_flags : iterable of str
+        Plain ``RW`` registers whose group gets a ``zero`` output: 1 exactly when every field
+        is 0, from flags the bank keeps per byte lane as it writes them (one flip-flop a
+        lane, set from a zero test of the bus byte shared by all), not from a compare of the
+        stored value.
     early_ram_writes : bool
         Write the read-back RAM in the write strobe's own cycle (default: a cycle later, from
         registers, with every port transparent to that late write, which Yosys builds from
@@ -243,6 +254,7 @@ class CSRBank(wiring.Component):
         raw_ports: Iterable[int] = (),
         early_ram_writes: bool = False,
         bare_strobes: Iterable[str] = (),
+        zero_flags: Iterable[str] = (),
     ) -> None:
         if not isinstance(regmap, RegisterMap):
             raise TypeError(f"Register map must be a RegisterMap, not {regmap!r}")
@@ -293,6 +305,13 @@ class CSRBank(wiring.Component):
         if not self.raw_ports <= set(range(ram_read_ports)):
             raise ValueError(f"Raw ports must be port numbers in 0..{ram_read_ports - 1}, "
                              f"not {sorted(self.raw_ports)!r}")
+        self.zero_flags = frozenset(zero_flags)
+        for name in sorted(self.zero_flags):
+            reg = regmap.by_name(name)
+            if reg.wide is not None or not all(reg.field_access(f) is Access.RW
+                                               for f in reg.fields) or name in self.ram_only:
+                raise ValueError(f"A zero flag needs a plain RW register with flip-flops, "
+                                 f"not {name!r}")
         self.bare_strobes = frozenset(bare_strobes)
         for name in sorted(self.bare_strobes):
             reg = regmap.by_name(name)
@@ -316,7 +335,8 @@ class CSRBank(wiring.Component):
         self._offsets = sorted({o for _, o in self._where.values()})
         sel_w = self.address_lines_width if predecoded_writes else 0
         super().__init__({"bus": In(CSRSignature(addr_width, sel_w)),
-                          **_members(regmap, external, self.ram_only), **ram_rd})
+                          **_members(regmap, external, self.ram_only, self.zero_flags),
+                          **ram_rd})
 
     @staticmethod
     def readback_addr_width(regmap: RegisterMap) -> int:
@@ -454,6 +474,14 @@ class CSRBank(wiring.Component):
                     m.d.sync += shadow_hi[wide.name].eq(self.port(wide.name).value[32:])
 
         # --- writes ----------------------------------------------------------------------
+        tests: dict[tuple[int, int], Signal] = {}
+
+        def byte_zero(k: int, bits: int) -> Signal:  # bus byte k's bits ``bits`` are all 0
+            if (k, bits) not in tests:
+                tests[k, bits] = Signal(name=f"w_byte{k}_zero_{bits:02x}")
+                m.d.comb += tests[k, bits].eq((bus.w_data[8 * k:8 * k + 8] & bits) == 0)
+            return tests[k, bits]
+
         with m.If(bus.w_stb):
             m.d.sync += bus.w_err.eq(~writable)
         for reg in regs:
@@ -464,7 +492,26 @@ class CSRBank(wiring.Component):
             self._write_rw(m, reg, hit, pending_lo)
             if reg.wide is None:
                 self._strobes_and_flags(m, reg, hit, wd)
+            if reg.name in self.zero_flags:
+                self._zero_flag(m, reg, hit, byte_zero)
         return m
+
+    def _zero_flag(self, m: Module, reg: Register, hit: Signal,
+                   byte_zero: Callable[[int, int], Value]) -> None:
+        """``zero``: one flag per byte lane the fields cover, each set by a write of that lane
+        to whether its bits are 0 (the test of the bus byte, shared), ANDed."""
+        lanes = []
+        for k in range(4):
+            bits = _lane_bits(reg, k)
+            if not bits:
+                continue
+            flag = Signal(name=f"{reg.name.lower()}_zero{k}",
+                          init=int(_reset_word(reg) >> (8 * k) & bits == 0))
+            test = byte_zero(k, bits)  # (made here, outside the If: a comb assignment)
+            with m.If(hit & self.bus.w_mask[k]):
+                m.d.sync += flag.eq(test)
+            lanes.append(flag)
+        m.d.comb += self.port(reg.name).zero.eq(Cat(*lanes).all())
 
     def _readback_ram(
         self, m: Module, mirror: list[Register], pairs: list[WideValue],

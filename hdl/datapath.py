@@ -158,6 +158,10 @@ class MotionDatapath(wiring.Component):
     jog_rd_axis, jog_rd_en : Out(range(axes)), Out(1)
         Area-first build only: the axis of this cycle's ``jog_start`` (when there is one),
         whose ``jog_vel`` the top reads from the bank's block RAM.
+    timing_zero : In(1)
+        Area-first build only: some axis' ``step_len``, ``step_space``, ``dir_setup`` or
+        ``dir_hold`` is 0 (the top takes it from the bank's zero flags, which follow the
+        registers: the same cycles as a compare of these ports).
     jog_word, jog_valid : In(signed(32)), In(1)
         Area-first build only: in the two cycles after a ``jog_rd_en``, that axis'
         ``jog_vel`` as it was in the ``jog_rd_en`` cycle, and whether it was written since
@@ -228,7 +232,8 @@ class MotionDatapath(wiring.Component):
                         "ramp_cfg_en": Out(1),
                         "ramp_accel": In(ACCEL.width), "ramp_jerk": In(JERK.width),
                         "jog_rd_axis": Out(range(max(axes, 2))), "jog_rd_en": Out(1),
-                        "jog_word": In(signed(VELOCITY.width)), "jog_valid": In(1)}
+                        "jog_word": In(signed(VELOCITY.width)), "jog_valid": In(1),
+                        "timing_zero": In(1)}
         else:
             ramp_cfg = {"jog_vel": In(signed(VELOCITY.width)).array(axes),
                         "jog_accel": In(ACCEL.width).array(axes),
@@ -362,9 +367,12 @@ class MotionDatapath(wiring.Component):
             jog_start, jog_stop = self.jog_start, self.jog_stop
         zero_timing = Signal(n)
         targets_zero = Signal()
-        prog_end = Signal()  # the normal program end (forces every velocity to 0)
-        m.d.comb += prog_end.eq((state == State.RUN) & tick & rem_one & ~fifo.rec_valid & last)
         if self.area_first:
+            # the normal program end (forces every velocity to 0; the timing-first build
+            # writes it out where it uses it, as its measured netlist has it)
+            prog_end = Signal()
+            m.d.comb += prog_end.eq((state == State.RUN) & tick & rem_one & ~fifo.rec_valid
+                                    & last)
             # The interpolators' vel_next takes vel + d2_now in its slot: d2 from the ramp's d2
             # service, or a ramp result's velocity change (vel_delta), which is wider
             d2_now = Signal(signed(VEL_ACC.width + 1))
@@ -401,9 +409,11 @@ class MotionDatapath(wiring.Component):
                 ]
             if not self.area_first:  # (area-first: one compare, in _jog_reads)
                 m.d.comb += bad_jog_now[i].eq(beyond(m, self.jog_vel[i], vm, 0, f"bad_jog{i}"))
+            if not self.area_first:  # (area-first: timing_zero, from the bank's flags)
+                m.d.comb += zero_timing[i].eq(
+                    (self.step_len[i] == 0) | (self.step_space[i] == 0)
+                    | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0))
             m.d.comb += [
-                zero_timing[i].eq((self.step_len[i] == 0) | (self.step_space[i] == 0)
-                                  | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0)),
                 ip[i].p0.eq(fifo.rec_p0[i]), ip[i].d1.eq(fifo.rec_d1[i]),
                 *([ip[i].d2_slot.eq(rp.svc_valid & (rp.svc_axis_out == i)),
                    ip[i].d2_now.eq(d2_now)] if self.area_first
@@ -495,6 +505,9 @@ class MotionDatapath(wiring.Component):
         # flag joins the axis select, so the operands are the same in every cycle.
         a_en = [Signal(name=f"ramp_a_en{i}") for i in range(n)]
         m.d.comb += [a_en[i].eq((cur == i) & r_on[i]) for i in range(n)]
+        if not self.area_first:  # (area-first: the targets' block RAM, _target_ram)
+            t_en = [Signal(name=f"target_en{i}") for i in range(n)]
+            m.d.comb += [t_en[i].eq((cur == i) & t_on[i]) for i in range(n)]
         if self.area_first:
             # the cycle before each ramp entry (a tick's, or the gap's last) reads the entering
             # axis' jog target
@@ -519,8 +532,6 @@ class MotionDatapath(wiring.Component):
                 st_wr.data.eq(Cat(rp.a_next, rp.brake_next)),
             ]
         else:
-            t_en = [Signal(name=f"target_en{i}") for i in range(n)]
-            m.d.comb += [t_en[i].eq((cur == i) & t_on[i]) for i in range(n)]
             m.d.comb += [
                 rp.a.eq(and_or([(a_en[i], ra[i]) for i in range(n)])),
                 rp.brake.eq(and_or([(a_en[i], rb[i]) for i in range(n)])),
@@ -630,7 +641,7 @@ class MotionDatapath(wiring.Component):
 
         m.d.comb += set_flags[FLAG_OVERFLOW].eq(fifo.refused)
         m.d.comb += set_flags[FLAG_TIMING_WAIT].eq(sum(sg[i].timing_wait for i in range(n)) != 0)
-        with m.If(zero_timing.any()):
+        with m.If(self.timing_zero if self.area_first else zero_timing.any()):
             m.d.comb += set_flags[FLAG_BAD_VALUE].eq(1)
 
         # The FIFO flush, written once outside the state machine (which takes the same three
@@ -727,7 +738,7 @@ class MotionDatapath(wiring.Component):
 
         # the normal program end forces velocity 0 through vel_in
         if not self.area_first:
-            with m.If(prog_end):
+            with m.If((state == State.RUN) & tick & rem_one & ~fifo.rec_valid & last):
                 m.d.comb += [ip[i].vel_in.eq(0) for i in range(n)]
 
         with m.If(ramp_clear | blk_d):

@@ -230,18 +230,18 @@ class SegmentFifo(wiring.Component):
         ridx = Signal(range(W))  # the word addressed this cycle
         rdata_q = Signal(32)
         start_pf = Signal()
-        m.d.comb += start_pf.eq(~pf_active & ~shadow_valid & ~cap_en & (count != 0))
         if self.late_d23:
             addr_q = Signal(range(total), name="rd_addr_q")
             m.d.sync += addr_q.eq(rbase + ridx)
             m.d.comb += [rp.addr.eq(addr_q), rdata_q.eq(rp_data)]
-        else:
-            m.d.comb += rp.addr.eq(rbase + ridx)
-            m.d.sync += rdata_q.eq(rp_data)
+        # (the timing-first build's statements in the order of its measured netlist)
+        m.d.comb += [*([] if self.late_d23 else [rp.addr.eq(rbase + ridx)]),
+                     start_pf.eq(~pf_active & ~shadow_valid & ~cap_en & (count != 0))]
         # which shadow word captures: one flip-flop per word (cap_hot), so that no single
         # net enables all W * 32 shadow flip-flops; pop (the last word) is one of them
         cap_hot = Signal(W)
-        m.d.sync += [cap_en.eq(pf_active), cap_hot.eq(Mux(pf_active, 1 << pf_cnt, 0))]
+        m.d.sync += [cap_en.eq(pf_active), *([] if self.late_d23 else [rdata_q.eq(rp_data)]),
+                     cap_hot.eq(Mux(pf_active, 1 << pf_cnt, 0))]
         with m.If(start_pf | (pf_active & (pf_cnt != W - 1))):
             m.d.sync += ridx.eq(Mux(ridx == W - 1, 0, ridx + 1))
         with m.If(pf_active):

@@ -28,6 +28,8 @@ __all__ = ["AXI_ADDR_WIDTH", "MotionCore"]
 _RAMP_REGS = ("JOG_ACCEL", "JOG_JERK", "STOP_DECEL")
 # area-first: what each of the bank's fabric ports reads (the ramp's two, the jog starts')
 _PORT_REGS = (("JOG_ACCEL", "STOP_DECEL"), ("JOG_JERK",), ("JOG_VEL",))
+# area-first: the step timing registers, whose zero test the bank keeps (zero_flags)
+_TIMING_REGS = ("STEP_LEN", "STEP_SPACE", "DIR_SETUP", "DIR_HOLD")
 
 AXI_ADDR_WIDTH = 12
 """Byte-address bits of the AXI4-Lite slave (a 4 KiB window)."""
@@ -133,7 +135,10 @@ class MotionCore(wiring.Component):
                                            raw_ports=[2] if self.area_first else (),
                                            early_ram_writes=bool(self.area_first),
                                            bare_strobes=["SEG_DATA"] if self.area_first
-                                           else [])
+                                           else [],
+                                           zero_flags=[f"AXIS{i}_{r}" for i in range(n)
+                                                       for r in _TIMING_REGS]
+                                           if self.area_first else [])
         m.submodules.axil = axil = AXI4LiteSlave(AXI_ADDR_WIDTH, bank,
                                                  full_rate=not self.area_first)
         m.submodules.datapath = dp = self._datapath
@@ -310,4 +315,6 @@ class MotionCore(wiring.Component):
             # never meets a write (held or not)
             m.d.comb += [dp.jog_word.eq(bank.ram_rd2.data), dp.jog_valid.eq(bank.ram_rd2.valid),
                          bank.ram_rd2.en.eq(dp.jog_rd_en)]
+            m.d.comb += dp.timing_zero.eq(Cat(*(bank.port(f"AXIS{i}_{r}").zero for i in range(n)
+                                                for r in _TIMING_REGS)).any())
         return m

@@ -621,6 +621,38 @@ def test_early_ram_writes_read_as_flip_flops_would_hold_them() -> None:
     assert seen["same_word"] > 30 and seen["raw_valid"] > 100, seen
 
 
+def test_zero_flags_follow_the_registers() -> None:
+    """The iCE40 build's zero flags of the 16 step timing registers, beside the flip-flop
+    bank under the same random traffic and resets (bus words with zero bytes often, and
+    partial writes): each flag is 1 exactly when its register on the other bank is 0, in
+    every cycle."""
+    names = [f"AXIS{i}_{r}" for i in range(4)
+             for r in ("STEP_LEN", "STEP_SPACE", "DIR_SETUP", "DIR_HOLD")]
+    a = CSRBank(external_w1c=["FAULT"], zero_flags=names)
+    b = CSRBank(external_w1c=["FAULT"])
+    seen = {"zero": 0, "nonzero": 0}
+
+    def hook(ctx, rng, rst):
+        value = rng.choice([0, 0x100, 0x1, 0xFFFF_0000, rng.getrandbits(32)])
+        for bank in (a, b):
+            ctx.set(bank.bus.w_data, value)
+
+        def after(ctx):
+            bad = []
+            for n in names:
+                want = int(ctx.get(b.port(n).cycles) == 0)
+                seen["zero" if want else "nonzero"] += 1
+                if ctx.get(a.port(n).zero) != want:
+                    bad.append((f"{n} zero", ctx.get(a.port(n).zero), want))
+            return bad
+        return after
+
+    _side_by_side(a, b, seed=14, hook=hook)
+    assert seen["zero"] > 2000 and seen["nonzero"] > 2000, seen
+    with pytest.raises(ValueError, match=r"A zero flag needs a plain RW register .* 'AXIS0_POS'"):
+        CSRBank(zero_flags=["AXIS0_POS"])
+
+
 def test_ram_only_registers_are_refused_where_they_cannot_work() -> None:
     with pytest.raises(ValueError, match=r"RAM-only register must be .* not 'AXIS0_STEP_LEN'"):
         CSRBank(ram_only=["AXIS0_STEP_LEN"])  # reset value 10

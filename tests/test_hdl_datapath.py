@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from amaranth import Elaboratable, Module, Mux, Signal
+from amaranth import Cat, Elaboratable, Module, Mux, Signal
 from amaranth.sim import Simulator
 
 from hdl.datapath import MotionDatapath, State
@@ -72,7 +72,10 @@ class RampConfigRegs(Elaboratable):
                 m.d.sync += [word.eq(Mux(self.jog_written[i], self.jog_vel[i], UNWRITTEN)),
                              valid.eq(self.jog_written[i])]
         m.d.comb += [dut.ramp_accel.eq(accel), dut.ramp_jerk.eq(jerk), dut.jog_word.eq(word),
-                     dut.jog_valid.eq(valid)]
+                     dut.jog_valid.eq(valid),
+                     # (the core: the bank's zero flags, which follow the registers)
+                     dut.timing_zero.eq(Cat(*(getattr(dut, t)[i] == 0 for i in range(dut.axes)
+                                              for t in TIMING)).any())]
         return m
 
 
