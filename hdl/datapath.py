@@ -360,7 +360,8 @@ class MotionDatapath(wiring.Component):
         bad_jog = Signal(n)
         m.d.sync += bad_jog.eq(bad_jog_now)
         if self.area_first:
-            jog_start, jog_stop, jog_word = self._jog_reads(m, blk | stop_any, bad_jog_now)
+            jog_start, jog_stop = self._jog_reads(m, blk | stop_any, bad_jog_now)
+            jog_word = self.jog_word
             jog_zero = Signal()  # (a JOG_VEL not written since reset is 0)
             m.d.comb += jog_zero.eq(~self.jog_valid | (jog_word == 0))
         else:
@@ -407,9 +408,8 @@ class MotionDatapath(wiring.Component):
                     # same scale: compare the raw 32-bit fields
                     bad_load_now[i].eq(beyond(m, fifo.rec_d1[i], vm, 0, f"bad_load{i}")),
                 ]
-            if not self.area_first:  # (area-first: one compare, in _jog_reads)
+            if not self.area_first:  # (area-first: one compare in _jog_reads; timing_zero)
                 m.d.comb += bad_jog_now[i].eq(beyond(m, self.jog_vel[i], vm, 0, f"bad_jog{i}"))
-            if not self.area_first:  # (area-first: timing_zero, from the bank's flags)
                 m.d.comb += zero_timing[i].eq(
                     (self.step_len[i] == 0) | (self.step_space[i] == 0)
                     | (self.dir_setup[i] == 0) | (self.dir_hold[i] == 0))
@@ -747,9 +747,9 @@ class MotionDatapath(wiring.Component):
         return m
 
     def _jog_reads(self, m: Module, cancel: Value, bad_jog_now: Signal
-                   ) -> tuple[Signal, Signal, Value]:
+                   ) -> tuple[Signal, Signal]:
         """Area-first: the jog strobes' ``JOG_VEL`` read and their two-cycle delay; returns
-        the strobes as they act (``jog_start``, ``jog_stop``) and the word.
+        the strobes as they act (``jog_start``, ``jog_stop``).
 
         A ``jog_start`` strobe in cycle ``s`` asks for its axis' ``JOG_VEL`` (``jog_rd_axis``,
         ``jog_rd_en``), which is on ``jog_word`` in ``s + 1`` and ``s + 2`` (the bank's block
@@ -775,7 +775,7 @@ class MotionDatapath(wiring.Component):
         vmax = and_or([(axis == i, self.vmax[i]) for i in range(n)]) if n > 1 else self.vmax[0]
         bad = beyond(m, self.jog_word, vmax, 0, "bad_jog")
         m.d.comb += bad_jog_now.eq((bad & self.jog_valid).replicate(n))
-        return starts[1], stops[1], self.jog_word
+        return starts[1], stops[1]
 
     def _target_ram(self, m: Module, seq: Signal, reading: Signal, t_on: Signal,
                     jog_set: Signal, jog_word: Value, sel_target: Signal) -> None:

@@ -12,7 +12,8 @@ import random
 import pytest
 from amaranth.sim import Simulator
 
-from hdl.inputs import Debouncer, InputConditioner, input_level_names
+from hdl.inputs import DEBOUNCE_SHIFT, Debouncer, InputConditioner, input_level_names
+from sim.model.inputs import DEBOUNCE_SHIFT as MODEL_SHIFT
 from sim.model.inputs import InputsModel, condition_input
 
 GROUPS = ("estop", "limit_min", "limit_max", "alarm", "material")
@@ -233,6 +234,10 @@ def test_prescaled_debounce_by_hand(debounce, pulse, rise):
     model = condition_input([(10, 1), (10 + pulse, 0)], idle_level=0, active_low=0,
                             debounce=debounce, debounce_shift=3)
     assert [c for c, v in model if v] == got, model
+
+
+def test_model_and_gateware_share_the_area_first_prescaler():
+    assert DEBOUNCE_SHIFT == MODEL_SHIFT == 8, (DEBOUNCE_SHIFT, MODEL_SHIFT)
 
 
 def test_prescaled_setting_counts_from_the_next_cycle():

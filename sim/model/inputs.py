@@ -118,21 +118,25 @@ def condition_input(
         if value == level:
             continue
         end = s[index + 1][0] if index + 1 < len(s) else None
-        accepted = (_first_accept_ticks(start, end, deb, deb_cycles, debounce_shift)
-                    if debounce_shift else _first_accept(start, end, deb, deb_cycles))
+        accepted = _first_accept(start, end, deb, deb_cycles, debounce_shift)
         if accepted is not None:
             out.append((accepted + 1, value))
             level = value
     return out
 
 
-def _first_accept(start: int, end: int | None, deb: Changes, deb_cycles: list[int]) -> int | None:
-    """First cycle t in [start, end) with t - start + 1 >= max(debounce(t), 1), or None."""
+def _first_accept(start: int, end: int | None, deb: Changes, deb_cycles: list[int],
+                  shift: int = 0) -> int | None:
+    """First cycle t in [start, end) with t - start + 1 >= max(debounce(t), 1), or None;
+    prescaled (``shift``, ``deb`` in ticks: :func:`_in_ticks`): with t // 2**shift -
+    start // 2**shift >= m(t)."""
     piece = bisect_right(deb_cycles, start) - 1
     while True:
         piece_start, setting = deb[piece]
         piece_end = deb[piece + 1][0] if piece + 1 < len(deb) else None
-        t = max(piece_start, start, start + max(setting, 1) - 1)
+        earliest = (((start >> shift) + setting) << shift if shift
+                    else start + max(setting, 1) - 1)
+        t = max(piece_start, start, earliest)
         if (piece_end is None or t < piece_end) and (end is None or t < end):
             return t
         if piece_end is None or (end is not None and piece_end >= end):
@@ -149,21 +153,6 @@ def _in_ticks(deb: Changes, k: int, width: int) -> Changes:
         return 0 if d <= 1 else min(-(-d >> k), top)
 
     return _compress([(0, 0)] + [(c + 1, ticks(v)) for c, v in deb])
-
-
-def _first_accept_ticks(start: int, end: int | None, deb: Changes, deb_cycles: list[int],
-                        k: int) -> int | None:
-    """First cycle t in [start, end) with t // 2**k - start // 2**k >= m(t), or None."""
-    piece = bisect_right(deb_cycles, start) - 1
-    while True:
-        piece_start, m = deb[piece]
-        piece_end = deb[piece + 1][0] if piece + 1 < len(deb) else None
-        t = max(piece_start, start, ((start >> k) + m) << k)
-        if (piece_end is None or t < piece_end) and (end is None or t < end):
-            return t
-        if piece_end is None or (end is not None and piece_end >= end):
-            return None
-        piece += 1
 
 
 class InputsModel:
